@@ -112,10 +112,8 @@ class AeroelasticRotor:
     # ------------------------------------------------------------------ stepping
     def step(self) -> BladeKinematics:
         """One coupled time step; returns the converged kinematics at the new time."""
-        self.sim.step()
-        kin = self.model.kinematics(self.stations)
-        self._commit(self.sim.time, kin)
-        return kin
+        self.sim.step()  # its on_step callback commits the aero state
+        return self.sim.last_kinematics
 
     @property
     def time(self) -> float:

@@ -39,8 +39,10 @@ class Progress:
         bar = "#" * int(frac * width) + "-" * (width - int(frac * width))
         extra = "  ".join(f"{k}={v}" for k, v in fields.items())
         eta_txt = f"{eta:6.0f}s" if eta != float("inf") else "   ?  "
+        # simulated seconds per wall second is a realtime factor; other units per hour
+        speed = f"{rate:5.2f}x" if self.unit == "s" else f"{3600.0 * rate:5.1f} {self.unit}/h"
         line = (f"{self.label} [{bar}] {done:8.1f}/{self.total:.0f} {self.unit} "
-                f"{rate:5.2f}x  eta {eta_txt}  {extra}")
+                f"{speed}  eta {eta_txt}  {extra}")
         if self.tty:
             self.stream.write("\r" + line[:200])
         else:

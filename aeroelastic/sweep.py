@@ -83,9 +83,9 @@ CSV_RESULT_COLUMNS = ("critical_rotor_speed_rpm", "wind_speed_at_onset_m_s",
                       "flutter_frequency_hz", "mode_type", "wall_time_s", "status")
 STATUSES = ("ok", "no-onset", "failed")
 #: further per-case columns of sweep.h5 (not in the csv)
-H5_EXTRA_COLUMNS = ("runaway_status", "error", "critical_rotor_speed_rad_s", "onset_time_s",
-                    "mode_time_s", "runaway_mode_type", "onset_mode_type", "simulated_time_s",
-                    "resumed_from_s", "worker", "case_dir")
+H5_EXTRA_COLUMNS = ("runaway_status", "error", "message", "critical_rotor_speed_rad_s",
+                    "onset_time_s", "mode_time_s", "runaway_mode_type", "onset_mode_type",
+                    "simulated_time_s", "resumed_from_s", "worker", "case_dir")
 _FLOAT_COLUMNS = {"critical_rotor_speed_rpm", "wind_speed_at_onset_m_s", "flutter_frequency_hz",
                   "wall_time_s", "critical_rotor_speed_rad_s", "onset_time_s", "mode_time_s",
                   "simulated_time_s", "resumed_from_s"}
@@ -446,7 +446,7 @@ def case_row(sc: SweepCase, case_dir: Path) -> dict | None:
                                             "critical_rotor_speed_rad_s", "onset_time_s",
                                             "mode_time_s", "simulated_time_s")})
     row.update(status=status, error=error, runaway_status=summary.get("status"),
-               runaway_mode_type=summary.get("mode_type"))
+               runaway_mode_type=summary.get("mode_type"), message=summary.get("message") or "")
     final = summary.get("mode_type")
     early = None
     if final and (case_dir / "run.h5").is_file():
@@ -683,6 +683,8 @@ def _case_line(row: dict, i: int, n: int) -> str:
            f"({f(row['wall_time_s'], '.0f')} s)")
     if row["status"] == "failed" and row.get("error"):
         txt += f"  error: {str(row['error']).splitlines()[0][:160]}"
+    elif row.get("message"):  # e.g. the runaway's warning of an onset right after start-up
+        txt += f"  {str(row['message']).splitlines()[0][:160]}"
     return txt
 
 

@@ -677,8 +677,9 @@ class RotorSimulation:
     (the loads are held over the step: one-step lag). With ``"newton"`` it is called before
     every Newton residual with the current iterate and ``t`` = end of the step; the call with
     the converged state is the last one of the step. ``on_step(t, kin)`` (optional) is called
-    after each completed step with the converged state at ``t`` (commit the aero state there);
-    returning ``False`` stops :meth:`run` after that step.
+    after each completed step with the converged state at ``t`` (commit the aero state there;
+    the kinematics passed are kept as ``last_kinematics``); returning ``False`` stops
+    :meth:`run` after that step.
 
     Solver (Exudyn ``MainSolverImplicitSecondOrder``): generalized-alpha with
     ``options.spectral_radius``, modified Newton with the Jacobian updated once per step (load
@@ -739,7 +740,8 @@ class RotorSimulation:
             self.steps += 1
             self.time = self.model.time = t
             if self.on_step is not None:
-                if self.on_step(t, self.model.kinematics(self.stations)) is False:
+                self.last_kinematics = self.model.kinematics(self.stations)
+                if self.on_step(t, self.last_kinematics) is False:
                     self._stop = True
                     return False
             return True
@@ -749,6 +751,7 @@ class RotorSimulation:
         self.time = 0.0
         self.steps = 0
         self.wall_time = 0.0
+        self.last_kinematics: BladeKinematics | None = None  # at the last on_step call
 
     def _update_loads(self, t: float) -> None:
         self.load_calls += 1

@@ -20,8 +20,8 @@ import pytest
 from aeroelastic import __version__
 from aeroelastic.config import ConfigError, to_table
 from aeroelastic.flutter import detect_onset
-from aeroelastic.sweep import (CSV_RESULT_COLUMNS, SweepError, _blade_offsets, case_row,
-                               load_sweep, onset_mode_type, run_sweep, run_sweep_cli,
+from aeroelastic.sweep import (CSV_RESULT_COLUMNS, SweepError, _blade_offsets, _case_line,
+                               case_row, load_sweep, onset_mode_type, run_sweep, run_sweep_cli,
                                sweep_status, write_tables)
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -223,6 +223,18 @@ def test_whirl_at_small_amplitude_then_symmetric_is_shifting(tmp_path, early, la
     row = case_row(sweep.cases[0], d)
     assert (row["mode_type"], row["onset_mode_type"], row["runaway_mode_type"]) == \
         (expected, early, late)
+
+
+def test_runaway_warning_reaches_the_row_and_the_case_line(tmp_path):
+    sweep = load_sweep(_write(tmp_path, '[axes]\n"aero.model" = ["bem"]\n'))
+    d = tmp_path / "case"
+    d.mkdir()
+    warning = "warning: onset 0.01 s after the start-up window: the rotor may still have been settling"
+    (d / "summary.json").write_text(json.dumps({
+        "status": "flutter", "critical_rotor_speed_rpm": 15.2, "message": warning}))
+    row = case_row(sweep.cases[0], d)
+    assert row["status"] == "ok" and row["message"] == warning
+    assert warning in _case_line(row, 1, 1)
 
 
 def test_no_vibration_gives_no_onset_mode(tmp_path):
