@@ -94,6 +94,8 @@ class SimulationConfig:
     output_rate_hz: float = 100.0  # time series
     distribution_rate_hz: float = 10.0  # radial distributions
     checkpoint_interval: float = 50.0  # s simulated
+    # Exudyn Newton: the residual must fall by this factor (HAWC2's epsresq/epsresd/epsresg)
+    newton_relative_tolerance: float = 1e-6
 
     def __post_init__(self):
         positive("simulation.dt", self.dt)
@@ -102,6 +104,10 @@ class SimulationConfig:
         positive("simulation.output_rate_hz", self.output_rate_hz)
         positive("simulation.distribution_rate_hz", self.distribution_rate_hz)
         positive("simulation.checkpoint_interval", self.checkpoint_interval)
+        positive("simulation.newton_relative_tolerance", self.newton_relative_tolerance)
+        if self.newton_relative_tolerance >= 1.0:
+            raise ConfigError("simulation.newton_relative_tolerance must be < 1, got "
+                              f"{self.newton_relative_tolerance}")
 
 
 @dataclass(frozen=True)

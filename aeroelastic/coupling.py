@@ -62,7 +62,8 @@ class AeroelasticRotor:
         self.last_loads: SectionLoads | None = None
         self.sim = RotorSimulation(
             self.model,
-            SolverOptions(dt=self.dt, load_coupling="newton" if sim.coupling == "newton" else "step"),
+            SolverOptions(dt=self.dt, load_coupling="newton" if sim.coupling == "newton" else "step",
+                          newton_relative_tolerance=sim.newton_relative_tolerance),
             self.stations, load_fn=self._loads, on_step=self._commit,
         )
         self._ref_c2 = self.stations.ref_c2.copy()

@@ -35,8 +35,8 @@ def check_horseshoe(res):
     no, it = res["overshoot_no_iter"], res["overshoot_iter"]
     assert no["0.02"] > 0.3 and res["sign_changes_no_iter"]["0.02"] >= 5  # dt 0.02: oscillates
     assert it["0.02"] < no["0.02"] / 5 and res["sign_changes_iter"]["0.02"] <= 2
-    assert it["0.002"] <= no["0.002"] + 1e-12
-    assert res["peak_drop_no_iter"]["0.002"] > res["peak_drop_iter"]["0.002"]  # local overshoot removed
+    assert no["0.002"] > 0.005 and it["0.002"] < no["0.002"] / 5  # dt 0.002: overshoots, removed
+    assert res["overshoot_final_no_iter"]["0.02"] > 0.3  # beyond the final value too
     f = res["final_downwash_iter"]
     assert f["0.002"] == pytest.approx(f["0.02"], rel=1e-4)  # same downwash with iteration
     assert f["0.02"] == pytest.approx(res["quasi_steady_downwash"], rel=1e-3)

@@ -10,13 +10,17 @@ previous step's induction throughout). Without iteration (original explicit sche
 the iteration of 3.4.1 and the relaxation factor estimated by eqs. 3.26-3.27, for dt = 0.002 s
 and 0.02 s.
 
-Keys: ``overshoot_no_iter``, ``overshoot_iter`` (per dt as string: ``(max_{t>1} w - w_end) /
-w_end``), ``final_downwash_iter``, ``final_downwash_no_iter`` (w at ``t_end``),
-``relaxation_factor`` (estimated, per dt), ``iterations_max`` and ``iterations_mean`` (per dt),
-``sign_changes_no_iter`` (zero crossings of ``w - w_end`` after the ramp: oscillation count),
-``peak_drop_no_iter``/``peak_drop_iter`` (largest fall after a local peak, relative to
-``w_end``: the local overshoot of the explicit dt = 0.002 s build-up, which stays below
-``w_end`` so that ``overshoot_no_iter["0.002"]`` is 0),
+Keys: ``overshoot_no_iter``, ``overshoot_iter`` (per dt as string): the overshoot of the
+build-up, the largest fall of the downwash after a local peak relative to ``w_end`` (zero for a
+monotone build-up). The downwash keeps growing for seconds after the ramp (the trailed vortex
+pair lengthens), so the explicit dt = 0.002 s build-up overshoots what it settles back to
+right after the ramp while staying below ``w_end`` (visible in the Fig. 5.1-like figure,
+t = 0.95-1.5 s);
+``overshoot_final_no_iter``, ``overshoot_final_iter``: ``(max_{t>1} w - w_end) / w_end``
+(exceeding the final value); ``final_downwash_iter``, ``final_downwash_no_iter`` (w at
+``t_end``), ``relaxation_factor`` (estimated, per dt), ``iterations_max`` and
+``iterations_mean`` (per dt), ``sign_changes_no_iter`` (zero crossings of ``w - w_end`` after
+the ramp: oscillation count),
 ``quasi_steady_downwash`` (steady solution of the lifting-line balance with the model's steady
 coefficients, independent of time stepping).
 """
@@ -106,14 +110,14 @@ def quasi_steady_downwash() -> float:
     return 0.5 * (lo + hi)
 
 
-def _overshoot(t, w):
+def _overshoot_final(t, w):
     after = w[t > T_RAMP]
     return float((after.max() - w[-1]) / w[-1])
 
 
-def _peak_drop(t, w):
+def _overshoot(t, w):
     """Largest fall of the downwash after a local peak, ``max_t (w(t) - min_{t' > t} w(t'))``,
-    relative to ``w_end``: zero for a monotone build-up; the local overshoot of Fig. 5.1."""
+    relative to ``w_end``: zero for a monotone build-up; the overshoot of Fig. 5.1."""
     after = w[t > T_RAMP]
     suffix_min = np.minimum.accumulate(after[::-1])[::-1]
     return float(np.max(after - suffix_min) / w[-1])
@@ -130,10 +134,10 @@ def run(out_dir: Path, quick: bool = False) -> dict:
     """Run the case, write ``out_dir/horseshoe.json`` and the Fig. 5.1-like figure."""
     out_dir = Path(out_dir)
     t_end = 2.0 if quick else 3.0
-    res = {key: {} for key in ("overshoot_no_iter", "overshoot_iter", "final_downwash_iter",
+    res = {key: {} for key in ("overshoot_no_iter", "overshoot_iter", "overshoot_final_no_iter",
+                               "overshoot_final_iter", "final_downwash_iter",
                                "final_downwash_no_iter", "relaxation_factor", "iterations_max",
-                               "iterations_mean", "sign_changes_no_iter", "sign_changes_iter",
-                               "peak_drop_no_iter", "peak_drop_iter")}
+                               "iterations_mean", "sign_changes_no_iter", "sign_changes_iter")}
     series = {}
     for dt in TIME_STEPS:
         key = str(dt)
@@ -148,8 +152,8 @@ def run(out_dir: Path, quick: bool = False) -> dict:
         res["iterations_mean"][key] = float(its.mean())
         res["sign_changes_no_iter"][key] = _sign_changes(t0, w0)
         res["sign_changes_iter"][key] = _sign_changes(t1, w1)
-        res["peak_drop_no_iter"][key] = _peak_drop(t0, w0)
-        res["peak_drop_iter"][key] = _peak_drop(t1, w1)
+        res["overshoot_final_no_iter"][key] = _overshoot_final(t0, w0)
+        res["overshoot_final_iter"][key] = _overshoot_final(t1, w1)
         series[key] = {"t": t0, "no_iter": w0, "iter": w1}
     res["quasi_steady_downwash"] = quasi_steady_downwash()
     res["t_end"] = t_end
