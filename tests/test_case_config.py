@@ -36,6 +36,8 @@ def test_fixed_override_names_are_accepted():
     ("aero.model=vortex", "aero.model"),
     ("simulation.dt=fast", "simulation.dt"),
     ("turbine.htc=missing.htc", "turbine.htc"),
+    ("simulation.newton_relative_tolerance=1.5", "simulation.newton_relative_tolerance"),
+    ("simulation.newton_relative_tolerance=0", "simulation.newton_relative_tolerance"),
 ])
 def test_bad_values_are_rejected_before_anything_runs(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

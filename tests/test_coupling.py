@@ -61,3 +61,22 @@ def test_lumped_loads_keep_total_force_and_moment(spun):
     rg = rotor.model.R_ground
     total = np.sum(loads.force * rotor.stations.width[None, :, None], axis=(0, 1))
     np.testing.assert_allclose(np.sum(fn, axis=(0, 1)) @ rg.T, total, rtol=1e-9, atol=1e-6)
+
+
+def test_looser_newton_tolerance_takes_fewer_iterations_for_nearly_the_same_state():
+    """simulation.newton_relative_tolerance reaches Exudyn: fewer Newton iterations per step,
+    a state within a small fraction of the tight solution's change."""
+    runs = {}
+    for tol in (1e-6, 1e-3):
+        rotor = _rotor("simulation.coupling=newton", f"simulation.newton_relative_tolerance={tol}",
+                       "simulation.initial_rpm=6.0", "wind.start_speed=10.0")
+        omega0 = rotor.model.rotor_speed
+        for _ in range(25):
+            kin = rotor.step()
+        runs[tol] = (rotor.sim.newton_iterations, kin.rotor_speed - omega0,
+                     rotor.deflections(kin).flap[:, -1])
+        rotor.close()
+    (n_tight, dw_tight, flap_tight), (n_loose, dw_loose, flap_loose) = runs[1e-6], runs[1e-3]
+    assert n_loose < n_tight
+    assert dw_loose == pytest.approx(dw_tight, rel=0.02)
+    np.testing.assert_allclose(flap_loose, flap_tight, rtol=0.02)
