@@ -87,6 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--json", action="store_true", help="print JSON")
     b.add_argument("--repeat", type=int, default=5, help="repetitions (median reported)")
     b.add_argument("--seconds", type=float, default=None, help="simulated seconds (coupled)")
+    b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="coupled: override a field of the baseline case (repeatable)")
     b.set_defaults(func=_cmd_bench)
 
     m = sub.add_parser("modes", help="natural frequencies and mode shapes of blade and rotor")

@@ -426,6 +426,7 @@ class RotorModel:
         self._force_list = list(self._force_loads.ravel())
         self._torque_list = list(self._torque_loads.ravel())
         self.time = 0.0
+        self._kinematics_cache = None
         self._last_loads = (np.zeros((nb, nn, 3)), np.zeros((nb, nn, 3)))
         if omega0 != 0.0 and prestressed:
             self._start_in_equilibrium(omega0)
@@ -540,7 +541,27 @@ class RotorModel:
         return axis, vel_axis, omega, c2, frame
 
     def kinematics(self, st: Stations) -> BladeKinematics:
-        """Section kinematics at the stations, ground frame (see :class:`BladeKinematics`)."""
+        """Section kinematics at the stations, ground frame (see :class:`BladeKinematics`).
+
+        The last result is reused while the coordinates, velocities, rotor acceleration and
+        time are bit-identical (the coupling asks again for the converged state after the last
+        Newton residual, and for the start-of-step state after the previous step's end); its
+        arrays are read-only."""
+        sd = self.mbs.systemData
+        q = np.array(sd.GetODE2Coordinates())  # copies: the key must not follow the solver
+        qt = np.array(sd.GetODE2Coordinates_t())
+        key = (id(st), self.time, self.rotor_acceleration)
+        cache = self._kinematics_cache
+        if cache is not None and cache[0] == key and np.array_equal(cache[1], q) \
+                and np.array_equal(cache[2], qt):
+            return cache[3]
+        kin = self._kinematics(st)
+        for a in (kin.position, kin.frame, kin.velocity, kin.angular_velocity, kin.axis_position):
+            a.flags.writeable = False
+        self._kinematics_cache = (key, q, qt, kin)
+        return kin
+
+    def _kinematics(self, st: Stations) -> BladeKinematics:
         axis, vel_axis, omega, c2, frame = self._interp(st)
         vel = vel_axis + _cross(omega, c2 - axis)
         Rg = self.R_ground
@@ -740,7 +761,9 @@ class RotorSimulation:
             self.steps += 1
             self.time = self.model.time = t
             if self.on_step is not None:
+                tic = time.perf_counter()
                 self.last_kinematics = self.model.kinematics(self.stations)
+                self.timing["kinematics"] += time.perf_counter() - tic
                 if self.on_step(t, self.last_kinematics) is False:
                     self._stop = True
                     return False
@@ -752,12 +775,19 @@ class RotorSimulation:
         self.steps = 0
         self.wall_time = 0.0
         self.last_kinematics: BladeKinematics | None = None  # at the last on_step call
+        # wall time [s] of the Python side: section kinematics from the nodes, load lumping
+        self.timing = {"kinematics": 0.0, "loads": 0.0}
 
     def _update_loads(self, t: float) -> None:
         self.load_calls += 1
+        tic = time.perf_counter()
         kin = self.model.kinematics(self.stations)
+        tac = time.perf_counter()
         f, m = self.load_fn(t, kin)
+        toc = time.perf_counter()
         self.model.apply_loads(self.stations, f, m, kin)
+        self.timing["kinematics"] += tac - tic
+        self.timing["loads"] += time.perf_counter() - toc
 
     def run(self, t_end: float) -> float:
         """Step with ``options.dt`` until ``t_end`` (or ``on_step`` returns False); returns
