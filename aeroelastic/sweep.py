@@ -728,8 +728,8 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, *, client=None,
             prog = Progress(len(pending), label=f"sweep {sweep.name}", unit="cases",
                             stream=stream, enabled=not quiet)
             token = hashlib.sha1(f"{out.resolve()}{time.time()}".encode()).hexdigest()[:6]
-            futures = {cl.submit(run_case, sc, str(dirs[sc.name]), key=f"{sc.name}-{token}",
-                                 pure=False): sc for sc in pending}
+            futures = {cl.submit(run_case, sc, str(dirs[sc.name]), key=task_key(i, token, sc.name),
+                                 pure=False): sc for i, sc in enumerate(pending)}
             counts = {s: 0 for s in STATUSES}
             try:
                 for k, fut in enumerate(as_completed(futures), start=1):
@@ -758,6 +758,15 @@ def run_sweep(sweep: Sweep, out_dir: str | Path, *, client=None,
                 prog.close()
     return SweepResult(rows=tuple(ordered()), csv_path=csv_path, h5_path=h5_path,
                        ran=tuple(ran), skipped=skipped)
+
+
+def task_key(index: int, token: str, case_name: str) -> str:
+    """Dask key of a case. Every case falls in one task group (``dask.utils.key_split`` gives
+    ``runaway_case``): a group of independent tasks larger than the cluster is queued on the
+    scheduler and handed to workers as they free up. One group per case (the case name first)
+    made the scheduler assign all cases at submission, and a worker whose cases finished early
+    idled while the other still had a queue."""
+    return f"runaway_case-{index:04d}-{token}-{case_name}"
 
 
 @contextmanager

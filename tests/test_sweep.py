@@ -22,7 +22,7 @@ from aeroelastic.config import ConfigError, to_table
 from aeroelastic.flutter import detect_onset
 from aeroelastic.sweep import (CSV_RESULT_COLUMNS, SweepError, _blade_offsets, _case_line,
                                case_row, load_sweep, onset_mode_type, run_sweep, run_sweep_cli,
-                               sweep_status, write_tables)
+                               sweep_status, task_key, write_tables)
 
 ROOT = Path(__file__).resolve().parent.parent
 CASES = ROOT / "cases" / "nrel5mw"
@@ -135,6 +135,17 @@ def test_slurm_without_dask_jobqueue_is_a_clear_error(tmp_path, monkeypatch):
     with pytest.raises(SweepError, match=r"dask-jobqueue.*\[slurm\]"):
         run_sweep_cli(_args(p, tmp_path / "out", slurm=True, queue="q", walltime="01:00:00"))
     assert not (tmp_path / "out").exists()
+
+
+def test_all_cases_are_one_dask_task_group_so_the_scheduler_queues_them():
+    from dask.utils import key_split
+
+    sweep = load_sweep(CASES / "sweep_stiffness.toml")
+    keys = [task_key(i, "a1b2c3", sc.name) for i, sc in enumerate(sweep.cases)]
+    assert len(set(keys)) == len(keys)
+    assert {key_split(k) for k in keys} == {"runaway_case"}
+    assert {key_split(task_key(i, "abcdef", sc.name)) for i, sc in enumerate(sweep.cases)} == \
+        {"runaway_case"}  # an all-letter token too
 
 
 def test_case_names_stay_distinct_and_filesystem_safe(tmp_path):
