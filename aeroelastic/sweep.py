@@ -659,6 +659,10 @@ def _check_existing(sweep: Sweep, out: Path) -> None:
         if old is None:
             continue
         new = json.loads(json.dumps(to_table(sc.case)))
+        try:  # fields added to the case since (absent from the old case.json) take defaults
+            old = json.loads(json.dumps(to_table(case_from_table(old, source=str(out)))))
+        except Exception:  # noqa: BLE001 - not buildable by this version: compare as stored
+            pass
         diff = [k for k, _ in _flatten(new) if _get(old, k) != _get(new, k)]
         if diff:
             raise SweepError(

@@ -171,6 +171,19 @@ def test_a_folder_run_with_another_case_is_not_taken_as_finished(tmp_path):
         run_sweep(sweep, tmp_path / "out", client=object())
 
 
+def test_a_folder_from_before_a_new_case_field_still_counts_as_the_same_case(tmp_path):
+    """A field added to the case later (absent from an old case.json) takes its default."""
+    sweep = load_sweep(_write(tmp_path, '[axes]\n"aero.model" = ["bem"]\n'))
+    d = tmp_path / "out" / "cases" / sweep.cases[0].name
+    d.mkdir(parents=True)
+    table = json.loads(json.dumps(to_table(sweep.cases[0].case)))
+    del table["simulation"]["newton_relative_tolerance"]
+    (d / "case.json").write_text(json.dumps(table))
+    (d / "summary.json").write_text(json.dumps({"status": "flutter", "critical_rotor_speed_rpm": 20.0}))
+    res = run_sweep(sweep, tmp_path / "out", client=object(), quiet=True)
+    assert res.skipped == (sweep.cases[0].name,) and res.ran == ()
+
+
 # ---------------------------------------------------------------------------- statuses, modes
 @pytest.mark.parametrize("summary, status", [
     ({"status": "flutter", "critical_rotor_speed_rpm": 20.0}, "ok"),
