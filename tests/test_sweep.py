@@ -184,6 +184,31 @@ def test_a_folder_from_before_a_new_case_field_still_counts_as_the_same_case(tmp
     assert res.skipped == (sweep.cases[0].name,) and res.ran == ()
 
 
+def test_a_second_sweep_on_a_busy_folder_is_refused_and_a_dead_ones_lock_taken_over(tmp_path):
+    import socket
+    import subprocess
+    import sys
+
+    sweep = load_sweep(_write(tmp_path, '[axes]\n"aero.model" = ["bem"]\n'))
+    out = tmp_path / "out"
+    d = out / "cases" / sweep.cases[0].name
+    d.mkdir(parents=True)
+    (d / "case.json").write_text(json.dumps(to_table(sweep.cases[0].case)))
+    (d / "summary.json").write_text(json.dumps({"status": "flutter", "critical_rotor_speed_rpm": 20.0}))
+    lock = out / "sweep.lock"
+    host = socket.gethostname()
+    lock.write_text(json.dumps({"host": host, "pid": os.getpid()}))  # a live sweep
+    with pytest.raises(SweepError, match="another sweep is running"):
+        run_sweep(sweep, out, client=object(), quiet=True)
+    assert lock.is_file()
+    dead = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"],
+                          capture_output=True, text=True, check=True)
+    lock.write_text(json.dumps({"host": host, "pid": int(dead.stdout)}))  # killed sweep
+    res = run_sweep(sweep, out, client=object(), quiet=True)
+    assert res.skipped == (sweep.cases[0].name,)
+    assert not lock.exists()  # released at the end
+
+
 # ---------------------------------------------------------------------------- statuses, modes
 @pytest.mark.parametrize("summary, status", [
     ({"status": "flutter", "critical_rotor_speed_rpm": 20.0}, "ok"),
