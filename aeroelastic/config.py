@@ -91,6 +91,7 @@ class SimulationConfig:
     initial_rpm: float = 10.0
     coupling: Literal["newton", "prestep"] = "newton"
     stop_after_onset: float = 5.0  # s simulated after flutter onset
+    mode_wait: float = 60.0  # s after the onset at most, waiting for the 0.1 m mode amplitude
     output_rate_hz: float = 100.0  # time series
     distribution_rate_hz: float = 10.0  # radial distributions
     checkpoint_interval: float = 50.0  # s simulated
@@ -101,6 +102,7 @@ class SimulationConfig:
         positive("simulation.dt", self.dt)
         positive("simulation.initial_rpm", self.initial_rpm, strict=False)
         positive("simulation.stop_after_onset", self.stop_after_onset, strict=False)
+        positive("simulation.mode_wait", self.mode_wait, strict=False)
         positive("simulation.output_rate_hz", self.output_rate_hz)
         positive("simulation.distribution_rate_hz", self.distribution_rate_hz)
         positive("simulation.checkpoint_interval", self.checkpoint_interval)

@@ -188,6 +188,16 @@ class RunawayRun:
         return out
 
     # ------------------------------------------------------------------ main loop
+    def _stop_time(self) -> float:
+        """End of the run: ``stop_after_onset`` after the onset, later if the mode has not yet
+        reached the 0.1 m amplitude of the fit (at most ``mode_wait`` after the onset: slow
+        ramps pass the critical speed slowly and the vibration grows slowly), or the case's end."""
+        rs, sim = self.run_state, self.case.simulation
+        if math.isnan(rs.onset_time):
+            return self.t_end
+        after = sim.stop_after_onset if rs.mode_done else max(sim.stop_after_onset, sim.mode_wait)
+        return min(self.t_end, rs.onset_time + after)
+
     def run(self, resume: bool = False) -> dict:
         resumed = resume and self.resume()
         h5 = self.out / "run.h5"
@@ -204,11 +214,8 @@ class RunawayRun:
         tic = time.perf_counter() - self.wall
         dt = self.case.simulation.dt
         step = int(round(self.rotor.time / dt))
-        stop_at = self.t_end
-        if not math.isnan(rs.onset_time):
-            stop_at = min(stop_at, rs.onset_time + self.case.simulation.stop_after_onset)
         try:
-            while self.rotor.time < stop_at - 0.5 * dt:
+            while self.rotor.time < self._stop_time() - 0.5 * dt:
                 try:
                     kin = self.rotor.step()
                 except RuntimeError as exc:
@@ -219,7 +226,6 @@ class RunawayRun:
                 if onset is not None and math.isnan(rs.onset_time):
                     rs.onset_time, rs.onset_speed = onset.time, onset.rotor_speed
                     rs.onset_wind = float(self.rotor.wind_speed(onset.time))
-                    stop_at = min(stop_at, onset.time + self.case.simulation.stop_after_onset)
                 self._record(writer, step, kin)
                 if step % self.ts_every == 0:
                     self._try_mode(writer)

@@ -60,3 +60,20 @@ def test_blow_up_stops_with_a_message_and_keeps_the_data(tmp_path, monkeypatch):
     with h5py.File(tmp_path / "run.h5", "r") as f:
         t = f["timeseries/time"][:]
         assert 0.9 < t[-1] <= 1.1 and f.attrs["status"] == "diverged"
+
+
+def test_run_waits_after_the_onset_for_the_mode_amplitude_but_not_forever(tmp_path):
+    from aeroelastic.runaway import RunawayRun
+
+    run = RunawayRun(_case("wind.end_time=500.0", "simulation.stop_after_onset=5.0",
+                           "simulation.mode_wait=60.0"), tmp_path, quiet=True)
+    try:
+        assert run._stop_time() == pytest.approx(500.0)  # no onset yet
+        run.run_state.onset_time = 100.0
+        assert run._stop_time() == pytest.approx(160.0)  # mode not yet at 0.1 m
+        run.run_state.mode_done = True
+        assert run._stop_time() == pytest.approx(105.0)
+        run.run_state.onset_time = 498.0
+        assert run._stop_time() == pytest.approx(500.0)  # the case's end first
+    finally:
+        run.rotor.close()
