@@ -120,11 +120,17 @@ class AeroelasticRotor:
     def time(self) -> float:
         return self.sim.time
 
-    def restore(self, t: float, q: np.ndarray, q_t: np.ndarray, aero_state) -> None:
-        """Continue from a checkpoint: structural coordinates and velocities, aero state.
+    def restore(self, t: float, q: np.ndarray, q_t: np.ndarray, aero_state,
+                node_loads: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+        """Continue from a checkpoint: structural coordinates and velocities, aero state, and
+        the node loads of the last step (``RotorModel.node_loads``).
 
-        The implicit integrator is re-initialised there (initial accelerations recomputed), so
-        a resumed run continues smoothly but not bit-identically with an uninterrupted one.
+        The implicit integrator is re-initialised there, its initial accelerations computed
+        with those loads: a resumed run continues smoothly but not bit-identically with an
+        uninterrupted one. Without ``node_loads`` (older checkpoints) the loads are evaluated
+        once at the restored state. (Re-initialising without any loads would start from
+        accelerations of the unloaded rotor: a jump of the rotor speed that the onset rule
+        takes for flutter.)
         """
         exu = self.model.exu
         mbs = self.model.mbs
@@ -132,10 +138,15 @@ class AeroelasticRotor:
         for conf in (exu.ConfigurationType.Initial, exu.ConfigurationType.Current):
             sd.SetODE2Coordinates(list(map(float, q)), configuration=conf)
             sd.SetODE2Coordinates_t(list(map(float, q_t)), configuration=conf)
-        self.sim.solver.InitializeSolver(mbs, self.sim.settings)
         self.sim.time = self.model.time = float(t)
         self.aero_state = aero_state
+        if node_loads is not None:
+            self.model.set_node_loads(*(np.asarray(a, float) for a in node_loads))
+        else:
+            kin = self.model.kinematics(self.stations)
+            self.model.apply_loads(self.stations, *self._loads(t, kin), kin)
         self._pending = None
+        self.sim.solver.InitializeSolver(mbs, self.sim.settings)
 
     def deflections(self, kin: BladeKinematics) -> Deflections:
         """Flap, edge and torsion of every section relative to the rigidly rotated blade."""

@@ -87,6 +87,8 @@ class RunawayRun:
             "q": np.asarray(sd.GetODE2Coordinates()),
             "q_t": np.asarray(sd.GetODE2Coordinates_t()),
             "aero": self.rotor.aero_state,
+            "node_loads": {"force": self.rotor.model.node_loads[0],
+                           "moment": self.rotor.model.node_loads[1]},
             "detector": {"prev": self.detector._prev if self.detector._prev is not None else math.nan,
                          "count": self.detector._count},
             "run": dict(vars(self.run_state)),
@@ -97,7 +99,9 @@ class RunawayRun:
         if not self.checkpoint_path.is_file():
             return False
         ck = load_checkpoint(self.checkpoint_path)
-        self.rotor.restore(float(ck["time"]), ck["q"], ck["q_t"], ck["aero"])
+        loads = ck.get("node_loads")
+        self.rotor.restore(float(ck["time"]), ck["q"], ck["q_t"], ck["aero"],
+                           None if loads is None else (loads["force"], loads["moment"]))
         prev = float(ck["detector"]["prev"])
         self.detector._prev = None if math.isnan(prev) else prev
         self.detector._count = int(ck["detector"]["count"])

@@ -614,6 +614,11 @@ class RotorModel:
             setp(ld, "loadVector", v)
         self._last_loads = (fn, mn)
 
+    @property
+    def node_loads(self) -> tuple[np.ndarray, np.ndarray]:
+        """The node forces and moments ``[nb,nn,3]`` (Exudyn frame) last set."""
+        return self._last_loads
+
     def apply_loads(self, st: Stations, force: np.ndarray, moment: np.ndarray | None = None,
                     kin: BladeKinematics | None = None):
         """Apply per-length forces/moments ``[nb,ns,3]`` (ground frame) at the stations."""

@@ -36,15 +36,25 @@ def test_short_run_streams_time_series_and_writes_the_summary(tmp_path):
         assert "package_version" in f.attrs
 
 
-def test_resume_continues_from_the_checkpoint(tmp_path):
-    run_runaway(_case("wind.end_time=2.0"), tmp_path, quiet=True)
-    s = run_runaway(_case("wind.end_time=3.0"), tmp_path, resume=True, quiet=True)
+def _series(d):
+    with h5py.File(d / "run.h5", "r") as f:
+        return f["timeseries/time"][:], f["timeseries/rotor_speed"][:], f["timeseries/tip_flap"][:]
+
+
+def test_resume_continues_from_the_checkpoint_as_the_uninterrupted_run(tmp_path):
+    whole, cut = tmp_path / "whole", tmp_path / "cut"
+    run_runaway(_case("wind.end_time=3.0"), whole, quiet=True)
+    run_runaway(_case("wind.end_time=2.0"), cut, quiet=True)
+    s = run_runaway(_case("wind.end_time=3.0"), cut, resume=True, quiet=True)
     assert s["simulated_time_s"] == pytest.approx(3.0)
-    with h5py.File(tmp_path / "run.h5", "r") as f:
-        t = f["timeseries/time"][:]
-        omega = f["timeseries/rotor_speed"][:]
+    t, omega, flap = _series(cut)
+    t0, omega0, flap0 = _series(whole)
     np.testing.assert_allclose(t, 0.04 * np.arange(1, 76), atol=1e-9)
-    assert np.max(np.abs(np.diff(omega))) < 0.01  # no jump at the restart
+    np.testing.assert_allclose(t, t0, atol=1e-9)
+    # the integrator restarts with the checkpoint's loads: no jump (without them, the
+    # accelerations of the unloaded rotor gave 6e-4 rad/s and 8 cm here, a false onset)
+    assert np.max(np.abs(omega - omega0)) < 5e-5
+    assert np.max(np.abs(flap - flap0)) < 1e-3
 
 
 def test_blow_up_stops_with_a_message_and_keeps_the_data(tmp_path, monkeypatch):
