@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -73,6 +74,7 @@ class RunawayRun:
         self.mode: dict | None = None
         self.status = "running"
         self.message = ""
+        self.output_warning = ""
         self.wall = 0.0
 
     # ------------------------------------------------------------------ checkpoints
@@ -202,17 +204,38 @@ class RunawayRun:
         after = sim.stop_after_onset if rs.mode_done else max(sim.stop_after_onset, sim.mode_wait)
         return min(self.t_end, rs.onset_time + after)
 
-    def run(self, resume: bool = False) -> dict:
-        resumed = resume and self.resume()
+    def _open_output(self, resumed: bool) -> StreamWriter:
+        """``run.h5``: new, or (resumed) cut back to the checkpoint's time. A file that a kill
+        left unreadable (HDF5 is not crash safe) is moved to ``run.h5.corrupt`` and a new one
+        started from the checkpoint: the run goes on, its earlier time series are lost."""
         h5 = self.out / "run.h5"
-        writer = StreamWriter(h5, self._metadata(), mode="a" if resumed and h5.exists() else "w")
-        if resumed:
+        if not (resumed and h5.exists()):
+            return StreamWriter(h5, self._metadata(), mode="w")
+        writer = None
+        try:
+            writer = StreamWriter(h5, self._metadata(), mode="a")
             for group in ("timeseries", "distributions"):
                 writer.truncate(group, "time", self.rotor.time + 1e-9)
             if self.run_state.mode_done and "mode" in writer.file:
                 g = writer.file["mode"]
                 self.mode = {k: g[k][()] for k in g}
                 self.mode["mode_type"] = str(g.attrs.get("mode_type", ""))
+            return writer
+        except (OSError, KeyError, ValueError) as exc:
+            if writer is not None:
+                try:
+                    writer.file.close()
+                except Exception:  # noqa: BLE001 - already broken
+                    pass
+            os.replace(h5, h5.with_name("run.h5.corrupt"))
+            self.output_warning = (f"warning: run.h5 was unreadable on resume ({exc}); moved to "
+                                   f"run.h5.corrupt, time series before t = {self.rotor.time:.2f} s "
+                                   "are not in run.h5")
+            return StreamWriter(h5, self._metadata(), mode="w")
+
+    def run(self, resume: bool = False) -> dict:
+        resumed = resume and self.resume()
+        writer = self._open_output(resumed)
         rs = self.run_state
         prog = Progress(self.t_end, label=f"runaway {self.case.aero.model}", enabled=not self.quiet)
         tic = time.perf_counter() - self.wall
@@ -251,6 +274,8 @@ class RunawayRun:
             self.message = f"solution blew up: {exc}; data up to t = {self.rotor.time:.3f} s kept"
         finally:
             self.wall = time.perf_counter() - tic
+            if self.output_warning:
+                self.message = "; ".join(m for m in (self.message, self.output_warning) if m)
             writer.set_attrs(status=self.status)
             writer.close()
             prog.close(self.message)

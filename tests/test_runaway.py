@@ -87,3 +87,13 @@ def test_run_waits_after_the_onset_for_the_mode_amplitude_but_not_forever(tmp_pa
         assert run._stop_time() == pytest.approx(500.0)  # the case's end first
     finally:
         run.rotor.close()
+
+
+def test_resume_with_an_unreadable_run_file_goes_on_and_says_so(tmp_path):
+    run_runaway(_case("wind.end_time=2.0"), tmp_path, quiet=True)
+    (tmp_path / "run.h5").write_bytes(b"\x89HDF\r\n\x1a\n" + b"\0" * 64)  # a kill mid-write
+    s = run_runaway(_case("wind.end_time=3.0"), tmp_path, resume=True, quiet=True)
+    assert s["simulated_time_s"] == pytest.approx(3.0)
+    assert "run.h5.corrupt" in s["message"] and (tmp_path / "run.h5.corrupt").is_file()
+    t, _, _ = _series(tmp_path)
+    assert t[0] > 2.0 and t[-1] == pytest.approx(3.0)
