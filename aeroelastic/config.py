@@ -97,6 +97,9 @@ class SimulationConfig:
     checkpoint_interval: float = 50.0  # s simulated
     # Exudyn Newton: the residual must fall by this factor (HAWC2's epsresq/epsresd/epsresg)
     newton_relative_tolerance: float = 1e-6
+    # Newton coupling: loads at the predictor (Newton iteration 0) kept from the last converged
+    # step ("previous") or evaluated there ("evaluate"); the converged state is the same
+    predictor_loads: Literal["previous", "evaluate"] = "previous"
 
     def __post_init__(self):
         positive("simulation.dt", self.dt)

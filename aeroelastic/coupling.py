@@ -63,7 +63,8 @@ class AeroelasticRotor:
         self.sim = RotorSimulation(
             self.model,
             SolverOptions(dt=self.dt, load_coupling="newton" if sim.coupling == "newton" else "step",
-                          newton_relative_tolerance=sim.newton_relative_tolerance),
+                          newton_relative_tolerance=sim.newton_relative_tolerance,
+                          predictor_loads=sim.predictor_loads),
             self.stations, load_fn=self._loads, on_step=self._commit,
         )
         self._ref_c2 = self.stations.ref_c2.copy()

@@ -128,6 +128,13 @@ class SolverOptions:
     start-of-step state (explicit, one-step lag); ``"newton"``: before every Newton residual
     with the current iterate (implicit in the loads, ~1.6x cost). The Jacobian is updated once
     per step (modified Newton) and does not contain load derivatives.
+
+    ``predictor_loads`` (``"newton"`` only): ``"previous"`` keeps the loads of the last converged
+    step for the residual at the predictor (Newton iteration 0) and evaluates the callback from
+    iteration 1 on; ``"evaluate"`` evaluates it at the predictor too. The converged state is the
+    same (its loads are always evaluated at it); the predictor's velocities are off by the
+    centripetal acceleration times dt (0.6 m/s at the tip at 13 rpm, dt 0.01 s), so loads
+    evaluated there cost one Newton iteration and one load call more per step.
     """
 
     dt: float = 0.02
@@ -137,6 +144,7 @@ class SolverOptions:
     newton_absolute_tolerance: float = 1e-10
     max_newton_iterations: int = 25
     jacobian_update_per_step: bool = True
+    predictor_loads: str = "previous"
 
     def __post_init__(self):
         if isinstance(self.dt, bool) or not isinstance(self.dt, (int, float)) \
@@ -148,6 +156,9 @@ class SolverOptions:
         if self.load_coupling not in ("step", "newton"):
             raise ValueError(f"solver.load_coupling must be 'step' or 'newton', got "
                              f"{self.load_coupling!r}")
+        if self.predictor_loads not in ("previous", "evaluate"):
+            raise ValueError(f"solver.predictor_loads must be 'previous' or 'evaluate', got "
+                             f"{self.predictor_loads!r}")
         for k in ("newton_relative_tolerance", "newton_absolute_tolerance"):
             v = getattr(self, k)
             if not isinstance(v, (int, float)) or not v > 0:

@@ -701,8 +701,9 @@ class RotorSimulation:
     the ``stations`` (moment may be None). With ``options.load_coupling = "step"`` it is called
     once per step, before the step, with the start-of-step state and ``t`` = start of the step
     (the loads are held over the step: one-step lag). With ``"newton"`` it is called before
-    every Newton residual with the current iterate and ``t`` = end of the step; the call with
-    the converged state is the last one of the step. ``on_step(t, kin)`` (optional) is called
+    every Newton residual with the current iterate and ``t`` = end of the step (except at the
+    predictor with ``options.predictor_loads = "previous"``); the call with the converged state
+    is the last one of the step. ``on_step(t, kin)`` (optional) is called
     after each completed step with the converged state at ``t`` (commit the aero state there;
     the kinematics passed are kept as ``last_kinematics``); returning ``False`` stops
     :meth:`run` after that step.
@@ -725,6 +726,9 @@ class RotorSimulation:
         self.load_fn = load_fn
         self.on_step = on_step
         self.load_calls = 0
+        self._step_load_calls = 0
+        # steps accepted at the Newton predictor, without a load evaluation at their state
+        self.stale_load_steps = 0
         ss = exu.SimulationSettings()
         ti = ss.timeIntegration
         ti.generalizedAlpha.spectralRadius = options.spectral_radius
@@ -748,9 +752,14 @@ class RotorSimulation:
         mbs = model.mbs
         self._stop = False
         dt = options.dt
-        if load_fn is not None and options.load_coupling == "newton":
+        newton_loads = load_fn is not None and options.load_coupling == "newton"
+        skip_predictor = options.predictor_loads == "previous"
+        if newton_loads:
             def pre_newton(mbs_, t, newton_it, disc_it):
                 self.model.time = t
+                if skip_predictor and newton_it == 0:
+                    return  # the last converged step's loads stay applied
+                self._step_load_calls += 1
                 self._update_loads(t)
             mbs.SetPreNewtonResidualUserFunction(pre_newton)
         elif load_fn is not None:
@@ -765,6 +774,13 @@ class RotorSimulation:
                 return True  # SolveSteps also calls it at its start
             self.steps += 1
             self.time = self.model.time = t
+            if newton_loads and self._step_load_calls == 0:
+                # converged at the predictor: no load evaluation at this state; evaluate it
+                # now so that the caller's load state advances (the structure saw the
+                # previous step's loads: a one-step lag for this step)
+                self.stale_load_steps += 1
+                self._update_loads(t)
+            self._step_load_calls = 0
             if self.on_step is not None:
                 tic = time.perf_counter()
                 self.last_kinematics = self.model.kinematics(self.stations)

@@ -38,6 +38,7 @@ def test_fixed_override_names_are_accepted():
     ("turbine.htc=missing.htc", "turbine.htc"),
     ("simulation.newton_relative_tolerance=1.5", "simulation.newton_relative_tolerance"),
     ("simulation.newton_relative_tolerance=0", "simulation.newton_relative_tolerance"),
+    ("simulation.predictor_loads=extrapolate", "simulation.predictor_loads"),
 ])
 def test_bad_values_are_rejected_before_anything_runs(override, key):
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):

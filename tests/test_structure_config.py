@@ -42,6 +42,7 @@ def test_from_dict():
 @pytest.mark.parametrize("kw, msg", [
     (dict(dt=0.0), "solver.dt"), (dict(spectral_radius=1.2), "solver.spectral_radius"),
     (dict(load_coupling="prestep"), "solver.load_coupling"),
+    (dict(predictor_loads="none"), "solver.predictor_loads"),
 ])
 def test_solver_options(kw, msg):
     with pytest.raises(ValueError, match=msg):

@@ -233,6 +233,44 @@ def test_newton_and_step_coupling_agree_and_callbacks(nrel):
     assert np.all(res["newton"] > 0.05)  # the blades bend downwind
 
 
+def _damped_thrust_run(predictor, tol, n_steps=40):
+    """Rotor with a velocity-dependent thrust (aerodynamic damping), Newton load coupling."""
+    model = build_rotor(syn.NREL_HTC, StructureConfig(n_elements=8), hub="free",
+                        rotor_speed_rpm=10.0)
+    st = model.stations(np.linspace(1, 61, 12))
+    calls = []
+
+    def loads(t, kin):
+        calls.append(t)
+        f = np.zeros(kin.position.shape)
+        f[..., 0] = 300.0 - 5.0 * kin.velocity[..., 0]
+        f[..., 1] = 20.0 * np.sin(8.0 * t)  # unsteady in-plane load
+        return f, None
+
+    opts = SolverOptions(dt=0.02, load_coupling="newton", predictor_loads=predictor,
+                         newton_relative_tolerance=tol)
+    sim = RotorSimulation(model, opts, st, load_fn=loads, on_step=lambda t, k: None)
+    sim.run(n_steps * 0.02)
+    kin = model.kinematics(st)
+    return kin.position[:, -1] - model.rotor_centre, len(calls) / n_steps, sim.stale_load_steps
+
+
+def test_predictor_loads_do_not_change_the_converged_step(nrel):
+    """Keeping the last step's loads at the Newton predictor changes the path, not the answer:
+    with a tight tolerance both choices give the same state; at the default tolerance both
+    are within the Newton tolerance of it (tip 60 m from the centre: 1e-6 relative is 6e-5 m),
+    the predictor-kept loads with fewer load evaluations per step (measured on the NREL 5 MW
+    runaway: 2 instead of 4, and closer to the tight solution, 3.9e-6 instead of 3.0e-5 rad/s)."""
+    ref, _, _ = _damped_thrust_run("evaluate", 1e-11)
+    tight, _, _ = _damped_thrust_run("previous", 1e-11)
+    np.testing.assert_allclose(tight, ref, atol=1e-8)
+    prev, calls_prev, stale = _damped_thrust_run("previous", 1e-6)
+    ev, calls_ev, _ = _damped_thrust_run("evaluate", 1e-6)
+    assert stale == 0  # every step evaluated the loads at its converged state
+    assert np.abs(prev - ref).max() < 6e-5 and np.abs(ev - ref).max() < 6e-5
+    assert calls_prev < calls_ev
+
+
 def test_free_spin_conserves_energy_and_momentum_short(nrel):
     # measured: 9e-6 (energy), 4.5e-6 (angular momentum) after 10 s at dt = 0.02
     _conservation(t_end=10.0, tol=2e-5, dt=0.02)
