@@ -47,20 +47,21 @@ def test_steady_nrel5mw_nw_matches_bem_from_8ms_and_is_dt_independent(steady):
 
 
 @pytest.mark.slow
-def test_steady_low_wind_deviation_comes_from_the_point_distribution(steady):
-    """At 4 m/s the blade-averaged coupling factor (eq. 3.5) depends on how close the last
-    sections come to the tip vortex: equidistant points meet the seed's tolerance."""
-    eq = steady["distribution_sensitivity_4ms"]["equidistant"]
-    fc = steady["distribution_sensitivity_4ms"]["full_cosine"]
-    assert abs(eq["power_dev_pct"]) <= 2.5 and abs(eq["thrust_dev_pct"]) <= 2.5
-    assert fc["power_dev_pct"] > eq["power_dev_pct"]
+def test_steady_low_wind_agreement_does_not_depend_on_the_point_distribution(steady):
+    """At 4 m/s (low loading, small angles of attack) the power is most sensitive to the
+    blade-averaged coupling factor (eq. 3.5). Weighted by the sectional thrust forces it gives
+    the seed's agreement for every point distribution (measured 0.44 / 0.85 / 1.33 % power;
+    weighted by thrust per unit length the full cosine distribution gave +6.7 %)."""
+    for dist in ("equidistant", "cosine", "full_cosine"):
+        r = steady["distribution_sensitivity_4ms"][dist]
+        assert abs(r["power_dev_pct"]) <= 2.5 and abs(r["thrust_dev_pct"]) <= 2.5, dist
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="full cosine, converged: power +6.7 % (4 m/s), +2.8 % "
-                   "(6 m/s), thrust +2.65 % (4 m/s) against the seed's <= 2.5 %: reported in "
-                   "the closing note of the aero issue")
 def test_steady_nrel5mw_nw_matches_bem_over_the_whole_range(steady):
+    """Seed 4.3.2: power and thrust of the coupled model within 1.5 % / 2.5 % of BEM (the text
+    and the caption of Fig. 4.5 swap which is which; both held to 2.5 %). Measured: power
+    1.33 % (4 m/s), thrust 1.54 % (25 m/s)."""
     assert steady["max_power_dev_pct"] <= 2.5
     assert steady["max_thrust_dev_pct"] <= 2.5
 

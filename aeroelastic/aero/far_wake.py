@@ -138,8 +138,10 @@ class FarWakeInputs:
     """Per blade and section ``[nb, ns]`` unless noted.
 
     ``ct_local``: local thrust coefficient of eq. 2.8 (quasi-steady polar); ``inflow_angle``:
-    phi of eq. 2.3 [rad]; ``v_inf``: free wind normal to the rotor [m/s]; ``dT``: thrust per
-    unit length of the section [N/m] (weights of eq. 3.5); ``w_near_axial``: near-wake axial
+    phi of eq. 2.3 [rad]; ``v_inf``: free wind normal to the rotor [m/s]; ``dT``: thrust force
+    of the section [N] (thrust per unit length times the section width; the weights of eq. 3.5,
+    "weighted by the sectional thrust forces": per unit length would over-weight the narrow
+    sections of a cosine distribution); ``w_near_axial``: near-wake axial
     induced velocity [m/s] (``a_NW`` of 3.2), None = 0; ``azimuth``: blade azimuth ``[nb]``
     [rad]; ``omega``: rotor speed [rad/s] (scalar or ``[nb]``); ``cq_local``: local torque
     coefficient (``bem.local_torque_coefficient``), None = no tangential induction.

@@ -235,7 +235,7 @@ class RotorAero:
                 cq_local=state.torque_coefficient,
                 inflow_angle=state.inflow_angle,
                 v_inf=v_inf,
-                dT=state.thrust_qs,
+                dT=state.thrust_qs * self.blade.section_width,  # sectional force [N]
                 w_near_axial=state.w_near_axial,
                 azimuth=kin.azimuth,
                 omega=kin.omega,
