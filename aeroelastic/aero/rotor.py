@@ -15,6 +15,7 @@ the HAWC2 NW call of thesis 3.5:
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -267,17 +268,18 @@ class RotorAero:
         The operating point is (rotor speed, mean wind, mean section angle theta = pitch + twist
         + torsion, from chord . axis = sin(theta)).
         """
-        theta = float(np.arctan2(basis.axial_chord.sum(), -basis.tangential_chord.sum()))
-        now = np.array([abs(kin.omega), float(v_inf.sum()) / v_inf.size, theta])
+        theta = math.atan2(float(basis.axial_chord.sum()), -float(basis.tangential_chord.sum()))
+        omega, wind = abs(float(kin.omega)), float(v_inf.sum()) / v_inf.size
         ref = state.relaxation_reference
         opts = self.options
-        if state.started and np.all(np.isfinite(ref)):
-            rel = np.abs(now[:2] - ref[:2]) / np.maximum(np.abs(ref[:2]), 1e-9)
-            moved = np.any(rel > opts.relaxation_update_fraction) or abs(
-                now[2] - ref[2]
-            ) > np.deg2rad(opts.relaxation_update_deg)
+        if state.started and math.isfinite(ref[0] + ref[1] + ref[2]):  # scalars: cheap here
+            frac = opts.relaxation_update_fraction
+            moved = (abs(omega - ref[0]) > frac * max(abs(ref[0]), 1e-9)
+                     or abs(wind - ref[1]) > frac * max(abs(ref[1]), 1e-9)
+                     or abs(theta - ref[2]) > math.radians(opts.relaxation_update_deg))
             if not moved:
                 return state.relaxation, ref
+        now = np.array([omega, wind, theta])
         fixed = opts.near_wake.relaxation
         if fixed is not None:
             return np.asarray(float(fixed)), now
