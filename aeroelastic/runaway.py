@@ -303,6 +303,9 @@ class RunawayRun:
             "wall_time_s": self.wall,
             "realtime_factor": self.rotor.time / self.wall if self.wall > 0 else None,
             "startup_window_s": self.detector.startup,
+            # steps that converged at the Newton predictor, i.e. on the previous step's loads
+            # (predictor_loads = "previous"; counted since the start or the last resume)
+            "stale_load_steps": self.rotor.sim.stale_load_steps,
             "onset_rule": "first step after the start-up window with omega_i < omega_{i-1} - "
                           f"{self.detector.tolerance:g} rad/s (thesis 6.1)",
             "case": to_table(self.case),

@@ -474,6 +474,7 @@ class NearWake:
         # linear interpolation calc points -> trailing points (ends extrapolated)
         self._to_trail = self._interpolation_matrix(calc_r, trail_r)
         self.relaxation_estimate: float | None = None
+        self._checked_relaxation = None  # the last relaxation argument found valid
 
     # -- small helpers -------------------------------------------------------------------
     @staticmethod
@@ -533,6 +534,16 @@ class NearWake:
                     ) from None
             out.append(arr)
         return out
+
+    def _geometry_inputs(self, dbeta, tan_phi):
+        """``dbeta``, ``tan_phi`` as float ``[nb, nv]`` (broadcast and checked if not already)."""
+        shape = (self.n_blades, self.nv)
+        if (isinstance(dbeta, np.ndarray) and isinstance(tan_phi, np.ndarray)
+                and dbeta.shape == shape == tan_phi.shape
+                and dbeta.dtype == np.float64 == tan_phi.dtype):
+            return dbeta, tan_phi
+        _, dbeta, tan_phi = self._inputs(0.0, dbeta, tan_phi)
+        return dbeta, tan_phi
 
     def _gamma(self, gamma) -> np.ndarray:
         gamma = np.asarray(gamma, dtype=float)
@@ -666,7 +677,7 @@ class NearWake:
         w = np.stack([np.asarray(w_start[0], dtype=float), np.asarray(w_start[1], dtype=float)])
         gamma, dbeta, tan_phi = circulation_fn(w[0], w[1])
         gamma = self._gamma(gamma)
-        _, dbeta, tan_phi = self._inputs(0.0, dbeta, tan_phi)
+        dbeta, tan_phi = self._geometry_inputs(dbeta, tan_phi)
         kern = self._kernel(state, dbeta, tan_phi)
         new = kern.induce(gamma)
         if not opts.iterate:
@@ -681,10 +692,12 @@ class NearWake:
                 "or call estimate_relaxation() first"
             )
         r_arr = np.asarray(r, dtype=float)
-        if r_arr.ndim > 1 or r_arr.size not in (1, self.ns) or not np.all((r_arr >= 0.0) & (r_arr < 1.0)):
-            raise NearWakeInputError(
-                f"NearWake.solve: relaxation must be a number or [ns] array in [0, 1), got {r}"
-            )
+        if r is not self._checked_relaxation:  # a rotor model passes the same array each step
+            if r_arr.ndim > 1 or r_arr.size not in (1, self.ns) or not np.all((r_arr >= 0.0) & (r_arr < 1.0)):
+                raise NearWakeInputError(
+                    f"NearWake.solve: relaxation must be a number or [ns] array in [0, 1), got {r}"
+                )
+            self._checked_relaxation = r
         tol = opts.tolerance
         gain = 1.0 - r_arr  # per section if an array (broadcast over [2, nb, ns])
         per_iteration = opts.wake_geometry_per_iteration
@@ -702,7 +715,7 @@ class NearWake:
             gamma, dbeta_i, tan_i = circulation_fn(w[0], w[1])
             gamma = self._gamma(gamma)
             if per_iteration:
-                _, dbeta_i, tan_i = self._inputs(0.0, dbeta_i, tan_i)
+                dbeta_i, tan_i = self._geometry_inputs(dbeta_i, tan_i)
                 kern = self._kernel(state, dbeta_i, tan_i)
             new = kern.induce(gamma)
             iterations += 1

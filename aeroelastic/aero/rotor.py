@@ -100,6 +100,7 @@ class RotorAero:
         )
         self._to_trail = _interpolation_matrix(blade.span_calc, blade.span_trail)  # [nv, ns]
         self._fw_cache = None
+        self._section_width = blade.section_width
 
     # ------------------------------------------------------------------ state
     def initial_state(self, kin: SectionKinematics) -> RotorAeroState:
@@ -236,7 +237,7 @@ class RotorAero:
                 cq_local=state.torque_coefficient,
                 inflow_angle=state.inflow_angle,
                 v_inf=v_inf,
-                dT=state.thrust_qs * self.blade.section_width,  # sectional force [N]
+                dT=state.thrust_qs * self._section_width,  # sectional force [N]
                 w_near_axial=state.w_near_axial,
                 azimuth=kin.azimuth,
                 omega=kin.omega,
