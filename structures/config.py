@@ -58,6 +58,9 @@ class StructureConfig:
     the structure it is attached to is modelled as a rigid body.
     ``support_elements``: beam elements per flexible support body (0: one per c2_def interval,
     HAWC2's ``node_distribution c2_def``).
+    ``support_stiffness_factor``: scales every stiffness of the support bodies (tower, tower top,
+    shaft side of the bearing); a study knob, e.g. to show which rotor-mode shifts are coupling
+    with the support (they vanish as the factor grows).
     """
 
     flap_stiffness_factor: float = 1.0
@@ -78,6 +81,7 @@ class StructureConfig:
     support: str = "rigid"
     rigid_compliance_ratio: float = 1.0e-3
     support_elements: int = 0
+    support_stiffness_factor: float = 1.0
     n_blades: int = 0
     blade_body: str = ""
 
@@ -108,6 +112,7 @@ class StructureConfig:
             raise ValueError(f"structure.support must be 'rigid' or 'turbine', got "
                              f"{self.support!r}")
         _check_factor("rigid_compliance_ratio", self.rigid_compliance_ratio)
+        _check_factor("support_stiffness_factor", self.support_stiffness_factor)
         n = self.support_elements
         if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= 200:
             raise ValueError(f"structure.support_elements must be an integer in 0..200 (0: the "

@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -352,6 +352,8 @@ def turbine_layout(htc: HtcFile, config: StructureConfig, blade_bodies=None) -> 
     comp_of: dict[str, float] = {}
     for name, con in support:
         body, bs, flip, geo = _discretise(htc, name, config.support_elements, config)
+        if config.support_stiffness_factor != 1.0:
+            bs = replace(bs, stiffness=bs.stiffness * config.support_stiffness_factor)
         R_body = Rg.T @ H @ frames[name].rotation  # body axes, model frame
         origin = to_model(H @ frames[name].origin)
         c2_pos = origin + (R_body @ (body.c2_def.xyz - body.c2_def.xyz[0]).T).T

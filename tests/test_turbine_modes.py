@@ -111,3 +111,36 @@ def test_nrel_tower_modes_at_standstill():
                              ("1st drivetrain", "1st drivetrain"),
                              ("1st edge cyclic", "1st edge cyclic")):
         assert res.frequency(label_t) == pytest.approx(rigid.frequency(label_r), rel=0.01)
+
+
+def test_nrel_blade_mode_shifts_are_support_coupling():
+    """The turbine's 1st flap pair and collective flap move by 1-5 % from the rigid-support
+    rotor at standstill (coupling with the tower top's tilt, yaw and fore-aft motion). With the
+    support bodies 1000x stiffer every blade mode below 4 Hz returns to the rigid support's
+    frequency within 0.2 % (1st and 2nd flap and edge: 0.05 %): the builder leaves the blades alone, the shifts are the support's."""
+    h = read_htc(NREL_HTC)
+    cfg_r = StructureConfig(damping=False)
+    lay, bl = rotor_layout_from_htc(h, cfg_r), blade_structure_from_htc(h, cfg_r)
+    rigid = rotor_modes(bl, cfg_r, lay, rpm=0.0, n_modes=16, with_damping=False)
+
+    def blade_modes(result):
+        out = {}
+        for m in result.modes:
+            if m.family in ("flap", "edge") and m.frequency_hz < 4.0:
+                key = (m.label.split()[0], m.family, m.pattern == "symmetric")
+                out.setdefault(key, []).append(m.frequency_hz)
+        return {k: sorted(v) for k, v in out.items()}
+
+    reference = blade_modes(rigid)
+    assert ("1st", "flap", True) in reference and ("2nd", "edge", False) in reference
+    for factor, tol in ((1000.0, 2e-3), (1.0, None)):
+        cfg = StructureConfig(support="turbine", damping=False, support_stiffness_factor=factor)
+        got = blade_modes(tm.turbine_modes(bl, cfg, lay, turbine_layout(h, cfg), rpm=0.0,
+                                           n_modes=24, with_damping=False))
+        for key, freqs in reference.items():
+            if tol is not None:
+                assert got[key] == pytest.approx(freqs, rel=tol), key
+        if tol is None:  # the flexible support: the flap pair splits, collective flap rises
+            pair = got[("1st", "flap", False)]
+            assert pair[1] - pair[0] > 0.02 * reference[("1st", "flap", False)][0]
+            assert got[("1st", "flap", True)][0] > 1.02 * reference[("1st", "flap", True)][0]
