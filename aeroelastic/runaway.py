@@ -342,30 +342,8 @@ class RunawayRun:
                          f"{self.rotor.wind_speed(t):5.2f} m/s{onset}")
 
     def start_at_operating_point(self) -> None:
-        """``simulation.start = "operating_point"``: the torque balance of the start wind with
-        the flexible blades deflected and every aero state settled (the stability analysis'
-        solver), then the runaway's own integrator started there exactly."""
-        from aeroelastic.stability.linear import CoupledStep, Linearizer, exact_start
-        from aeroelastic.stability.operating_point import find_operating_point
-
-        case = self.case
-        step = CoupledStep(case, case.simulation.initial_rpm, case.wind.start_speed)
-        try:
-            op, _ = find_operating_point(step, case.simulation.initial_rpm,
-                                         wind0=case.wind.start_speed, hold="wind",
-                                         linearizer=Linearizer(step))
-        finally:
-            step.close()
-        rot = self.rotor
-        rot.model.set_node_loads(op.state.force, op.state.moment)
-        exact_start(rot.sim, rot.model, op.state)
-        rot.aero_state = op.state.aero
-        rot._pending = None
-        self.operating_point = {"rotor_speed_rpm": op.rpm, "wind_speed_m_s": op.wind,
-                                "tip_speed_ratio": op.tip_speed_ratio,
-                                "tip_flap_m": op.tip_flap,
-                                "tip_torsion_deg": math.degrees(op.tip_torsion),
-                                "newton_iterations": op.iterations, "wall_time_s": op.wall_time}
+        """``simulation.start = "operating_point"`` (:func:`start_at_operating_point`)."""
+        self.operating_point = start_at_operating_point(self.rotor, self.case)
 
     def run(self, resume: bool = False) -> dict:
         resumed = resume and self.resume()
@@ -521,6 +499,30 @@ class RunawayRun:
             "package_version": __version__,
         }
 
+
+
+def start_at_operating_point(rot: AeroelasticRotor, case: CaseConfig) -> dict:
+    """Put ``rot`` at the torque balance of ``wind.start_speed`` with the flexible blades
+    deflected and every aero state settled (the stability analysis' solver, ``initial_rpm`` its
+    first guess), its integrator started there exactly; returns the operating point's summary."""
+    from aeroelastic.stability.linear import CoupledStep, Linearizer, exact_start
+    from aeroelastic.stability.operating_point import find_operating_point
+
+    step = CoupledStep(case, case.simulation.initial_rpm, case.wind.start_speed)
+    try:
+        op, _ = find_operating_point(step, case.simulation.initial_rpm,
+                                     wind0=case.wind.start_speed, hold="wind",
+                                     linearizer=Linearizer(step))
+    finally:
+        step.close()
+    rot.model.set_node_loads(op.state.force, op.state.moment)
+    exact_start(rot.sim, rot.model, op.state)
+    rot.aero_state = op.state.aero
+    rot._pending = None
+    return {"rotor_speed_rpm": op.rpm, "wind_speed_m_s": op.wind,
+            "tip_speed_ratio": op.tip_speed_ratio, "tip_flap_m": op.tip_flap,
+            "tip_torsion_deg": math.degrees(op.tip_torsion),
+            "newton_iterations": op.iterations, "wall_time_s": op.wall_time}
 
 def wrap_deg(angle):
     """Angles in degrees wrapped to (-180, 180]."""

@@ -10,7 +10,10 @@ the ``[simulation.disturbance]`` pulse at ``--start``; then band-passes the flap
 blade1 / whirl: blade 1 minus the blade mean) and fits ``A exp(sigma t) cos(2 pi f t - phi)``
 over ``--window`` seconds from 0.5 s after the pulse. Prints the frequency, ``sigma`` [1/s], the
 damping ratio and the logarithmic decrement, to compare with the stability analysis' damping of
-that mode at the same rotor speed (``aeroelastic stability``).
+that mode at the same rotor speed (``aeroelastic stability``). With ``--set
+simulation.start=operating_point`` the run starts settled at the torque balance of
+``wind.start_speed`` (put there the stability analysis' operating-point wind), so the rotor
+speed stays put during the fit instead of still accelerating.
 """
 import argparse
 import json
@@ -22,6 +25,7 @@ from scipy.signal import butter, sosfiltfilt
 
 from aeroelastic.config import load_case
 from aeroelastic.coupling import AeroelasticRotor
+from aeroelastic.runaway import start_at_operating_point
 
 
 def damped_fit(t, y, f0):
@@ -53,6 +57,9 @@ def main():
         f"simulation.disturbance.start_time={a.start}", f"simulation.disturbance.duration={a.duration}",
         f"wind.hold_time={end + 1.0}", f"wind.end_time={end}"])
     rotor = AeroelasticRotor(case)
+    op = None
+    if case.simulation.start == "operating_point":
+        op = start_at_operating_point(rotor, case)
     t, tips, omega = [], [], []
     try:
         while rotor.time < end - 0.5 * rotor.dt:
@@ -77,6 +84,7 @@ def main():
     fit["log_decrement"] = -2 * np.pi * fit["sigma_1_s"] / w
     fit["rotor_speed_rpm"] = float(np.mean(omega) * 30 / np.pi)
     fit["wind_speed_m_s"] = float(case.wind.speed(t0))
+    fit["start_operating_point"] = op
     fit.update(pattern=a.pattern, aero_model=case.aero.model, window_s=[t0, t0 + a.window])
     print(json.dumps(fit, indent=1))
     if a.json:
