@@ -501,20 +501,29 @@ class RunawayRun:
 
 
 
-def start_at_operating_point(rot: AeroelasticRotor, case: CaseConfig) -> dict:
-    """Put ``rot`` at the torque balance of ``wind.start_speed`` with the flexible blades
-    deflected and every aero state settled (the stability analysis' solver, ``initial_rpm`` its
-    first guess), its integrator started there exactly; returns the operating point's summary."""
-    from aeroelastic.stability.linear import CoupledStep, Linearizer, exact_start
+def find_start_point(case: CaseConfig, hold: str = "wind"):
+    """The torque balance of ``wind.start_speed`` (``hold = "wind"``, ``initial_rpm`` the first
+    guess) or of ``initial_rpm`` (``hold = "rpm"``, the wind found): the stability analysis'
+    operating point, flexible blades deflected and every aero state settled."""
+    from aeroelastic.stability.linear import CoupledStep, Linearizer
     from aeroelastic.stability.operating_point import find_operating_point
 
     step = CoupledStep(case, case.simulation.initial_rpm, case.wind.start_speed)
     try:
         op, _ = find_operating_point(step, case.simulation.initial_rpm,
-                                     wind0=case.wind.start_speed, hold="wind",
+                                     wind0=case.wind.start_speed, hold=hold,
                                      linearizer=Linearizer(step))
     finally:
         step.close()
+    return op
+
+
+def start_at_operating_point(rot: AeroelasticRotor, case: CaseConfig, op=None) -> dict:
+    """Start ``rot``'s integrator exactly at the operating point ``op`` (default: the torque
+    balance of ``wind.start_speed``, :func:`find_start_point`); returns its summary."""
+    from aeroelastic.stability.linear import exact_start
+
+    op = op or find_start_point(case)
     rot.model.set_node_loads(op.state.force, op.state.moment)
     exact_start(rot.sim, rot.model, op.state)
     rot.aero_state = op.state.aero

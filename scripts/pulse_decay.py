@@ -10,10 +10,9 @@ the ``[simulation.disturbance]`` pulse at ``--start``; then band-passes the flap
 blade1 / whirl: blade 1 minus the blade mean) and fits ``A exp(sigma t) cos(2 pi f t - phi)``
 over ``--window`` seconds from 0.5 s after the pulse. Prints the frequency, ``sigma`` [1/s], the
 damping ratio and the logarithmic decrement, to compare with the stability analysis' damping of
-that mode at the same rotor speed (``aeroelastic stability``). With ``--set
-simulation.start=operating_point`` the run starts settled at the torque balance of
-``wind.start_speed`` (put there the stability analysis' operating-point wind), so the rotor
-speed stays put during the fit instead of still accelerating.
+that mode at the same rotor speed (``aeroelastic stability``). With ``--at-rpm R`` the run
+starts settled at the stability analysis' operating point of R rpm (the wind of its torque
+balance, held), so the rotor speed stays put during the fit instead of still accelerating.
 """
 import argparse
 import json
@@ -25,7 +24,7 @@ from scipy.signal import butter, sosfiltfilt
 
 from aeroelastic.config import load_case
 from aeroelastic.coupling import AeroelasticRotor
-from aeroelastic.runaway import start_at_operating_point
+from aeroelastic.runaway import find_start_point, start_at_operating_point
 
 
 def damped_fit(t, y, f0):
@@ -49,17 +48,24 @@ def main():
     ap.add_argument("--start", type=float, default=40.0)
     ap.add_argument("--window", type=float, default=8.0)
     ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--at-rpm", type=float, help="start settled at the stability analysis' "
+                    "operating point of this rotor speed (its wind held)")
     ap.add_argument("--json")
     a = ap.parse_args()
     end = a.start + a.duration + 0.5 + a.window
-    case = load_case(a.case, a.set + [
+    case_keys = a.set + [
         f"simulation.disturbance.amplitude={a.amplitude}", f"simulation.disturbance.pattern={a.pattern}",
         f"simulation.disturbance.start_time={a.start}", f"simulation.disturbance.duration={a.duration}",
-        f"wind.hold_time={end + 1.0}", f"wind.end_time={end}"])
-    rotor = AeroelasticRotor(case)
+        f"wind.hold_time={end + 1.0}", f"wind.end_time={end}"]
+    case = load_case(a.case, case_keys)
     op = None
-    if case.simulation.start == "operating_point":
-        op = start_at_operating_point(rotor, case)
+    if a.at_rpm:  # the stability analysis' operating point of initial_rpm, its wind held
+        point = find_start_point(load_case(a.case, a.set + [f"simulation.initial_rpm={a.at_rpm}"]),
+                                 hold="rpm")
+        case = load_case(a.case, case_keys + [f"wind.start_speed={point.wind}"])
+    rotor = AeroelasticRotor(case)
+    if a.at_rpm:
+        op = start_at_operating_point(rotor, case, point)
     t, tips, omega = [], [], []
     try:
         while rotor.time < end - 0.5 * rotor.dt:
