@@ -42,7 +42,7 @@ from aeroelastic.flutter import (OnsetDetector, SustainedDropDetector, classify_
 from aeroelastic.progress import Progress
 from aeroelastic.results import StreamWriter, checkpoint_attrs, load_checkpoint, save_checkpoint
 from aeroelastic.runfolder import (RESUME_MAY_CHANGE, RunFolderError, case_differences,
-                                   check_writable, claimed, describe_differences,
+                                   check_writable, claimed, describe_differences, with_defaults,
                                    existing_outputs, remove_outputs)
 from structures.multiblade import coleman_transform, whirl_shares
 
@@ -589,7 +589,8 @@ def plan_start(case: CaseConfig, out: Path, start: str) -> tuple[bool, str]:
     if head.get("format") != CHECKPOINT_FORMAT:
         raise RunFolderError(f"{ck} was written by an older version (no exact restart state): "
                              "it cannot be continued; start again with --overwrite")
-    old, new = json.loads(head["case"]), to_table(case)
+    new = to_table(case)
+    old = with_defaults(json.loads(head["case"]), to_table(CaseConfig(turbine=case.turbine)))
     diffs = case_differences(old, new)
     if head.get("htc") != str(Path(case.turbine.htc).resolve()) and "turbine.htc" not in diffs:
         diffs.append("turbine.htc")

@@ -73,6 +73,18 @@ def flatten(table: dict, prefix: str = "") -> dict:
     return flat
 
 
+def with_defaults(old: dict, defaults: dict) -> dict:
+    """``old`` with the keys it lacks taken from ``defaults`` (a checkpoint written before a
+    case key existed ran with that key's default)."""
+    out = dict(old)
+    for key, value in defaults.items():
+        if key not in out:
+            out[key] = value
+        elif isinstance(value, dict) and isinstance(out[key], dict):
+            out[key] = with_defaults(out[key], value)
+    return out
+
+
 def case_differences(old: dict, new: dict) -> list[str]:
     """Dotted keys whose values differ between two case tables (missing keys included)."""
     a, b = flatten(old), flatten(new)

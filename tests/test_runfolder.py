@@ -330,3 +330,21 @@ def test_progress_in_a_log_is_one_readable_line_per_interval():
     assert "60.0/70 s" in lines[1] and "19.54 rpm" in lines[1] and "x real time" in lines[1]
     assert "at most" not in lines[1] and "left" in lines[1]
     assert lines[2] == "flutter onset at 19.54 rpm"
+
+
+def test_a_key_newer_than_the_checkpoint_is_its_default():
+    """A checkpoint written before a case key existed ran with that key's default: resuming it
+    with the default is the same case, with another value it is not."""
+    from aeroelastic.config import CaseConfig, to_table
+    from aeroelastic.runfolder import case_differences, with_defaults
+
+    case = _case()
+    defaults = to_table(CaseConfig(turbine=case.turbine))
+    old = to_table(case)
+    del old["structure"]["support_stiffness_factor"]
+    assert case_differences(old, to_table(case)) == ["structure.support_stiffness_factor"]
+    assert case_differences(with_defaults(old, defaults), to_table(case)) == []
+    stiffer = to_table(case)
+    stiffer["structure"]["support_stiffness_factor"] = 10.0
+    assert case_differences(with_defaults(old, defaults), stiffer) == \
+        ["structure.support_stiffness_factor"]
