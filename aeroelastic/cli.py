@@ -100,7 +100,8 @@ def _cmd_stability(args: argparse.Namespace) -> int:
         overrides.append(f"aero.model={args.aero}")
     case = load_case(args.case, overrides)
     rpms = parse_rpm_range(args.rpm)
-    summary = run_stability_cli(case, rpms, Path(args.out), f_max=args.f_max, quiet=args.quiet)
+    summary = run_stability_cli(case, rpms, Path(args.out), f_max=args.f_max, quiet=args.quiet,
+                                method=args.method)
     keys = ("critical_rotor_speed_rpm", "critical_mode", "critical_frequency_hz",
             "critical_wind_speed_m_s", "message")
     print(json.dumps({k: summary.get(k) for k in keys}, indent=2))
@@ -198,6 +199,10 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--out", required=True,
                     help="output directory (stability.h5, stability.csv, summary.json)")
     st.add_argument("--f-max", type=float, default=8.0, help="highest mode frequency [Hz]")
+    st.add_argument("--method", choices=["matrix-free", "dense"], default="matrix-free",
+                    help="eigen-solution: ARPACK on each blade-pattern block with products by "
+                         "finite differences of the coupled step (matrix-free, default), or the "
+                         "dense Jacobian column by column (dense, all eigenvalues)")
     st.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a case field (repeatable)")
     st.add_argument("--quiet", action="store_true", help="no progress lines")

@@ -37,6 +37,34 @@ def small():
     step.close()
 
 
+def test_matrix_free_modes_equal_the_dense_ones(small):
+    """ARPACK on the blade-pattern blocks with products by directional finite differences of
+    the coupled step finds the dense Jacobian's modes: every mode in the range it covers (|mu|
+    above the smallest modulus returned) within 1e-4 of its eigenvalue (frequency and damping
+    ratio to ~1e-4) if its damping ratio is below 0.2, within 1e-3 up to 0.5 (the one-sided
+    finite differences of the two differ in their perturbations)."""
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability.harmonic import matrix_free_modes
+
+    with threadpool_limits(limits=1):
+        modes, _, mf = matrix_free_modes(small["step"], small["lz"], small["op"].state,
+                                         k={0: 130, 1: 100}, zeta_cover=0.1)
+    dt = small["step"].dt
+    checked = 0
+    for md in small["modes"]:
+        mu = abs(np.exp(md.eigenvalue * dt))
+        if md.damping_ratio >= 0.5 or mu <= mf.blocks[md.pattern].mu_smallest:
+            continue
+        other = min(modes, key=lambda o: abs(o.eigenvalue - md.eigenvalue))
+        tol = 1e-4 if md.damping_ratio < 0.2 else 1e-3
+        assert abs(other.eigenvalue - md.eigenvalue) < tol * abs(md.eigenvalue), (md, other)
+        assert other.label == md.label
+        checked += 1
+    assert checked >= 20  # the structural modes up to 8 Hz of the small rotor
+    assert all(b.converged for b in mf.blocks.values())
+
+
 def test_rpm_range_and_bad_input():
     from aeroelastic.stability.analysis import parse_rpm_range
 

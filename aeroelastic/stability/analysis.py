@@ -22,6 +22,7 @@ import numpy as np
 
 from aeroelastic import __version__
 from aeroelastic.config import CaseConfig, to_table
+from aeroelastic.stability.harmonic import matrix_free_modes
 from aeroelastic.stability.linear import CoupledStep, Linearizer, coupled_jacobian
 from aeroelastic.stability.modes import eigen_modes, track
 from aeroelastic.stability.operating_point import OperatingPointError, find_operating_point
@@ -58,11 +59,25 @@ def zero_crossings(rpm: np.ndarray, damping: np.ndarray) -> list[float]:
     return out
 
 
+METHODS = ("matrix-free", "dense")
+
+
 class StabilityAnalysis:
-    def __init__(self, case: CaseConfig, f_max: float = 8.0, quiet: bool = False):
+    """``method``: ``"matrix-free"`` (ARPACK on each blade-pattern block, products by
+    directional finite differences of the coupled step: :mod:`.harmonic`) or ``"dense"``
+    (the Jacobian column by column: :func:`.linear.coupled_jacobian`, all eigenvalues);
+    ``zeta_cover``: the matrix-free solution finds every mode up to ``f_max`` whose damping
+    ratio is below it (at least)."""
+
+    def __init__(self, case: CaseConfig, f_max: float = 8.0, quiet: bool = False,
+                 method: str = "matrix-free", zeta_cover: float = 0.05):
+        if method not in METHODS:
+            raise ValueError(f"stability method must be one of {METHODS}, got {method!r}")
         self.case = case
         self.f_max = float(f_max)
         self.quiet = quiet
+        self.method = method
+        self.zeta_cover = float(zeta_cover)
         self.step: CoupledStep | None = None
         self.linearizer: Linearizer | None = None
         self.points: list[dict] = []
@@ -79,8 +94,9 @@ class StabilityAnalysis:
         self.linearizer = Linearizer(self.step)
 
     def run(self, rpms) -> list[dict]:
-        prev = None  # (state, wind, lin, modes)
+        prev = None  # (state, wind, by-parts symmetric Jacobian, modes)
         next_family = 0
+        k = None
         for rpm in rpms:
             tic = time.perf_counter()
             try:
@@ -97,13 +113,22 @@ class StabilityAnalysis:
                 continue
             t_op = time.perf_counter() - tic
             lin_parts = lin
-            lin = coupled_jacobian(self.linearizer, op.state)
+            info = {}
+            if self.method == "dense":
+                lin = coupled_jacobian(self.linearizer, op.state)
+                modes, eigs = eigen_modes(lin, self.f_max)
+            else:
+                modes, eigs, lin = matrix_free_modes(
+                    self.step, self.linearizer, op.state, self.f_max, k=k,
+                    zeta_cover=self.zeta_cover, quiet=self.quiet)
+                k = {n: b.k for n, b in lin.blocks.items()}
+                info = lin.info(self.f_max)
             t_lin = time.perf_counter() - tic - t_op
-            modes, eigs = eigen_modes(lin, self.f_max)
             next_family = track(prev[3] if prev else [], modes, next_family)
             wall = time.perf_counter() - tic
             self.points.append({"op": op, "modes": modes, "eigenvalues": eigs, "wall": wall,
-                                "time_operating_point": t_op, "time_jacobian": t_lin})
+                                "time_operating_point": t_op, "time_linear": t_lin,
+                                "eigen_solution": info})
             least = min(modes, key=lambda md: md.damping_ratio) if modes else None
             self._log(f"{rpm:6.2f} rpm: V = {op.wind:6.3f} m/s (TSR {op.tip_speed_ratio:5.2f}), "
                       f"{len(modes)} modes, least damped "
@@ -170,6 +195,10 @@ class StabilityAnalysis:
                "failed_operating_points": self.failures,
                "modes": per_mode,
                "wall_time_per_rotor_speed_s": [p["wall"] for p in self.points],
+               "method": self.method,
+               "operating_point_time_s": [p.get("time_operating_point") for p in self.points],
+               "eigen_solution_time_s": [p.get("time_linear") for p in self.points],
+               "eigen_solution": [p.get("eigen_solution", {}) for p in self.points],
                "case": to_table(self.case), "package_version": __version__}
         if crossings:
             rpm_c, e = min(crossings, key=lambda c: c[0])
@@ -237,8 +266,8 @@ class StabilityAnalysis:
 
 
 def run_stability(case: CaseConfig, rpms, out_dir: Path, f_max: float = 8.0,
-                  quiet: bool = False) -> dict:
-    an = StabilityAnalysis(case, f_max=f_max, quiet=quiet)
+                  quiet: bool = False, method: str = "matrix-free") -> dict:
+    an = StabilityAnalysis(case, f_max=f_max, quiet=quiet, method=method)
     try:
         an.run(rpms)
     finally:
@@ -357,10 +386,10 @@ def azimuth_check(linearizer: Linearizer, op, angle_deg: float = 40.0, f_max: fl
 
 
 def run_stability_cli(case: CaseConfig, rpms, out_dir: Path, f_max: float = 8.0,
-                      quiet: bool = False) -> dict:
+                      quiet: bool = False, method: str = "matrix-free") -> dict:
     """:func:`run_stability` on one BLAS thread (dense eigen-solutions: several threads on a
     shared machine were 8x slower, measured)."""
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1):
-        return run_stability(case, rpms, out_dir, f_max=f_max, quiet=quiet)
+        return run_stability(case, rpms, out_dir, f_max=f_max, quiet=quiet, method=method)

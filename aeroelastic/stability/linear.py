@@ -275,6 +275,22 @@ class Linearisation:
     counts: dict
 
 
+@dataclass
+class SymmetricJacobian:
+    """Symmetric block (all blades alike, with the collective states) of the Jacobian by parts,
+    on the chart's symmetric coordinates ``[blade (n_blade), collective]`` listed in ``kept``;
+    states left out (``near_wake``, blade-0 indices) are represented by their own ``decay``."""
+
+    chart: StateChart
+    reference: RotorState
+    matrix: np.ndarray  # [len(kept), len(kept)]
+    kept: np.ndarray
+    near_wake: np.ndarray
+    decay: np.ndarray | None
+    wall_time: float
+    counts: dict
+
+
 class Linearizer:
     """Finite-difference Jacobian of :class:`CoupledStep` by parts (module docstring)."""
 
@@ -288,7 +304,13 @@ class Linearizer:
             self.codec = AeroCodec(reference.aero, self.model.n_blades)
         return StateChart(self.model, reference, self.codec)
 
-    def jacobian(self, reference: RotorState) -> Linearisation:
+    def jacobian(self, reference: RotorState, symmetric: bool = False,
+                 near_wake: bool = True):
+        """The Jacobian by parts (module docstring). ``symmetric=True``: only its symmetric
+        block (:class:`SymmetricJacobian`, assembled from the parts' symmetric blocks without
+        the full matrix); ``near_wake=False`` (with ``symmetric``) leaves the near-wake states
+        out of it but for their own decay (the Newton preconditioner of an ``nw`` operating
+        point: its full symmetric block would have ~8000 rows)."""
         tic = time.perf_counter()
         counts0 = dict(self.step.counts)
         ch = self.chart(reference)
@@ -296,7 +318,9 @@ class Linearizer:
         nb, m = ch.nb, ch.n_blade
         seg = ch.segments()
         h = ch.step_sizes()
-        sp = _Spaces(ch)
+        if not near_wake and not symmetric:
+            raise ValueError("near_wake=False needs symmetric=True")
+        sp = _Spaces(ch, near_wake=near_wake)
         nn = ch.nn
         frames = ch.frames
 
@@ -351,6 +375,9 @@ class Linearizer:
             L_ay[:, i] = (out[0][1] - out[1][1]) / (2 * h[j])
         colsA = sp.cols(sp.A_blade, sp.A_coll)
         L_Fa, L_aa = self._aero_columns(ch, sp, colsA, h, Fb, Ab, loads_local, pert)
+        if symmetric:
+            return self._symmetric(ch, sp, reference, tic, counts0, S_y, S_E, L_Fy, L_ay,
+                                   L_Fa, L_aa)
 
         # ---- expand by the circulant structure and assemble in (Y, A) order
         E = sp.expand
@@ -370,6 +397,32 @@ class Linearizer:
         counts = {k: st.counts[k] - counts0.get(k, 0) for k in st.counts}
         return Linearisation(ch, reference, J, st.dt, ch.omega, st.wind,
                              time.perf_counter() - tic, counts)
+
+    def _symmetric(self, ch, sp, reference, tic, counts0, S_y, S_E, L_Fy, L_ay, L_Fa, L_aa):
+        st, nn = self.step, ch.nn
+        sym = sp.symmetric
+        Sy = sym(S_y, sp.mY, sp.cY, len(sp.Y_blade))
+        SE = sym(S_E, sp.mY, sp.cY, nn * 6)
+        LFy = sym(L_Fy, nn * 6, 0, len(sp.Y_blade))
+        Lay = sym(L_ay, sp.mA, sp.cA, len(sp.Y_blade))
+        LFa = sym(L_Fa, nn * 6, 0, len(sp.A_blade))
+        Laa = sym(L_aa, sp.mA, sp.cA, len(sp.A_blade))
+        nY = Sy.shape[0]
+        Mi = np.eye(nY) - SE @ LFy
+        Yrows = np.linalg.solve(Mi, np.hstack([Sy, SE @ LFa]))
+        Arows = Lay @ Yrows
+        Arows[:, nY:] += Laa
+        m = ch.n_blade
+        kept = np.r_[sp.Y_blade, sp.A_blade, m + sp.Y_coll - ch.nb * m, m + sp.A_coll - ch.nb * m]
+        order = np.r_[np.arange(len(sp.Y_blade)), nY + np.arange(len(sp.A_blade)),
+                      len(sp.Y_blade) + np.arange(sp.cY), nY + len(sp.A_blade) + np.arange(sp.cA)]
+        J = np.vstack([Yrows, Arows])[np.ix_(order, order)]
+        decay = None
+        if sp.near_wake_blade.size:
+            decay = np.tile(_near_wake_decay(st, reference)[:, 0].ravel(), 2)  # xy[c, t, s, v]
+        counts = {k: st.counts[k] - counts0.get(k, 0) for k in st.counts}
+        return SymmetricJacobian(ch, reference, J, kept.astype(int), sp.near_wake_blade, decay,
+                                 time.perf_counter() - tic, counts)
 
     def _aero_columns(self, ch, sp, cols, h, Fb, Ab, loads_local, pert):
         """d(F', a')/da for the aero columns; near-wake states by their decay (module doc)."""
@@ -401,6 +454,8 @@ class Linearizer:
         for i, j in enumerate(cols):
             if not nw0 <= j < nw1:
                 L_F[:, i], L_a[:, i] = column(j, h[j])
+        if sp.near_wake_blade.size:  # left out (Linearizer.jacobian(near_wake=False))
+            return L_F, L_a
         decay = _near_wake_decay(st, ref)  # [T, nb, ns, nv]
         T, _, ns, nv = decay.shape
         d0 = decay[:, 0]
@@ -431,13 +486,19 @@ class _Spaces:
     """Index bookkeeping: the structural space Y (positions, velocities, accelerations) and
     the aero space A inside the chart vector, and the circulant expansion."""
 
-    def __init__(self, ch: StateChart):
+    def __init__(self, ch: StateChart, near_wake: bool = True):
         nb, m = ch.nb, ch.n_blade
         seg = ch.segments()
         self.nb = nb
         b = np.arange(m)
         self.Y_blade = np.r_[b[seg["struct"]], b[seg["accel"]]]
         self.A_blade = b[seg["aero"]]
+        nw = ch.codec.blade_slices().get("near_wake.xy")
+        #: blade-0 indices of the near-wake states left out (near_wake=False)
+        self.near_wake_blade = np.zeros(0, int)
+        if nw is not None and not near_wake:
+            self.near_wake_blade = seg["aero"].start + np.arange(nw.start, nw.stop)
+            self.A_blade = np.setdiff1d(self.A_blade, self.near_wake_blade)
         c = np.arange(ch.n_collective)
         self.Y_coll = nb * m + c[seg["struct_c"]]
         self.A_coll = nb * m + c[seg["aero_c"]]
@@ -450,6 +511,16 @@ class _Spaces:
     @staticmethod
     def cols(blade0, coll):
         return np.r_[blade0, coll].astype(int)
+
+    def symmetric(self, data, m_out, c_out, m_in):
+        """Symmetric block ``[[sum_k C_k, J_0c], [nb J_c0, J_cc]]`` (blade-mean coordinates,
+        then collective) from the responses to blade-0 and collective columns (:meth:`expand`)."""
+        nb = self.nb
+        d0 = data[:, :m_in]
+        top = np.hstack([d0[:nb * m_out].reshape(nb, m_out, m_in).sum(axis=0),
+                         data[:m_out, m_in:]])
+        bot = np.hstack([nb * d0[nb * m_out:], data[nb * m_out:, m_in:]])
+        return np.vstack([top, bot])
 
     def expand(self, data, m_out, c_out, m_in):
         """Full block-circulant matrix from the responses ``data[nb m_out + c_out, m_in + c_in]``

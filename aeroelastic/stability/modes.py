@@ -76,11 +76,29 @@ def _eig_reduced(A):
 def eigen_modes(lin, f_max: float = 8.0, max_damping_ratio: float = 0.95):
     """All modes of a :class:`~aeroelastic.stability.linear.Linearisation` up to ``f_max``
     (ground frame); returns ``(modes, all_eigenvalues)`` (the latter ground frame, 1/s)."""
-    ch = lin.chart
+    sym, cyc = _blocks(lin)
+    modes, eig_all = [], []
+    for pattern, A in ((0, sym), (1, cyc)):
+        mu, vr, live = _eig_reduced(A)
+        v = np.zeros((A.shape[0], mu.size), complex)
+        v[live] = vr
+        md, lg = modes_from_eigenpairs(lin.chart, lin.dt, lin.rotor_speed, pattern, mu, v,
+                                       f_max, max_damping_ratio)
+        modes += md
+        eig_all += lg
+    modes.sort(key=lambda md: md.frequency_hz)
+    return modes, np.array(eig_all)
+
+
+def modes_from_eigenpairs(ch, dt: float, omega: float, pattern: int, mu: np.ndarray,
+                          vectors: np.ndarray, f_max: float = 8.0,
+                          max_damping_ratio: float = 0.95):
+    """Modes of the blade-pattern block ``pattern`` (0 symmetric with the collective states,
+    1 cyclic) from its step eigenvalues ``mu`` and eigenvectors ``vectors[:, i]`` (chart
+    coordinates of blade 0, then the collective states for ``pattern = 0``). Returns
+    ``(modes, ground-frame eigenvalues)``; the dense and the matrix-free solution share it."""
     nb, m = ch.nb, ch.n_blade
     seg = ch.segments()
-    sym, cyc = _blocks(lin)
-    dt, omega = lin.dt, lin.rotor_speed
     blade = ch.model.blade
     mass = blade.mass[1:]
     j_span = blade.inertia[1:, 0]
@@ -89,57 +107,53 @@ def eigen_modes(lin, f_max: float = 8.0, max_damping_ratio: float = 0.95):
     hf = ch.step_sizes()
     h = np.r_[hf[ch.blade_block(0)], hf[ch.collective_block]]
     modes, eig_all = [], []
-    for pattern, A in ((0, sym), (1, cyc)):
-        mu, vr, live = _eig_reduced(A)
-        with np.errstate(divide="ignore"):
-            lam_rot = np.log(mu.astype(complex)) / dt
-        lam = lam_rot + 1j * omega if pattern == 1 else lam_rot
-        for i in range(mu.size):
-            lg = lam[i]
-            v = np.zeros(A.shape[0], complex)
-            v[live] = vr[:, i]
-            sign = 1
-            if pattern == 0 and lg.imag < 0:
-                continue  # the conjugate is kept
-            if pattern == 1 and lg.imag < 0:
-                lg, v, sign = np.conj(lg), np.conj(v), -1
-            eig_all.append(lg)
-            f = lg.imag / (2 * math.pi)
-            if not (1e-3 < f <= f_max) or abs(lam_rot[i].imag) / (2 * math.pi) < MIN_BLADE_FREQUENCY:
-                continue
-            if not np.isfinite(lg) or -lg.real / abs(lg) >= max_damping_ratio:
-                continue
-            part = float(np.sum(np.abs(v[:m][seg["struct"]] / h[seg["struct"]]) ** 2)
-                         / np.sum(np.abs(v / h[:v.size]) ** 2))
-            # blade motions: flap, edge, torsion per node (blade-local), blade k = v w^(sign k)
-            st = v[seg["struct"]][:-6].reshape(-1, 12)  # nodes 1.., not the root velocities
-            dof = np.r_[st[:, 0], st[:, 1], st[:, 5]]
-            if pattern == 0:
-                bl = np.tile(dof, (nb, 1))
-            else:
-                bl = np.stack([dof * np.exp(2j * np.pi * sign * k / nb) for k in range(nb)])
-            a0, ac, as_ = coleman_transform(bl, psi_k)
-            sh = whirl_shares(a0, ac, as_, weights)
-            fw = 0.5 * (ac + 1j * as_)
-            bw = 0.5 * (ac - 1j * as_)
-            nn1 = st.shape[0]
-            e = weights * np.abs(dof) ** 2
-            content = np.array([e[:nn1].sum(), e[nn1:2 * nn1].sum(), e[2 * nn1:].sum()])
-            content = content / content.sum() if content.sum() > 0 else content
-            shares = {"symmetric": sh["symmetric"], "forward": sh["forward"],
-                      "backward": sh["backward"], "flap": float(content[0]),
-                      "edge": float(content[1]), "torsion": float(content[2])}
-            sig = lg.real
-            modes.append(Mode(
-                frequency_hz=f,
-                frequency_rotating_hz=abs(lam_rot[i].imag) / (2 * math.pi),
-                damping_ratio=float(-sig / abs(lg)),
-                log_decrement_pct=float(-2 * math.pi * sig / lg.imag * 100.0),
-                eigenvalue=complex(lg), pattern=pattern, shares=shares, participation=part,
-                label=label(shares), vector=v,
-                mbc=np.stack([a0, fw, bw]) * np.sqrt(np.r_[weights])[None]))
-    modes.sort(key=lambda md: md.frequency_hz)
-    return modes, np.array(eig_all)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam_rot = np.log(np.asarray(mu).astype(complex)) / dt
+    lam = lam_rot + 1j * omega if pattern == 1 else lam_rot
+    for i in range(lam.size):
+        lg = lam[i]
+        v = np.asarray(vectors[:, i], complex)
+        sign = 1
+        if pattern == 0 and lg.imag < 0:
+            continue  # the conjugate is kept
+        if pattern == 1 and lg.imag < 0:
+            lg, v, sign = np.conj(lg), np.conj(v), -1
+        eig_all.append(lg)
+        f = lg.imag / (2 * math.pi)
+        if not (1e-3 < f <= f_max) or abs(lam_rot[i].imag) / (2 * math.pi) < MIN_BLADE_FREQUENCY:
+            continue
+        if not np.isfinite(lg) or -lg.real / abs(lg) >= max_damping_ratio:
+            continue
+        part = float(np.sum(np.abs(v[:m][seg["struct"]] / h[seg["struct"]]) ** 2)
+                     / np.sum(np.abs(v / h[:v.size]) ** 2))
+        # blade motions: flap, edge, torsion per node (blade-local), blade k = v w^(sign k)
+        st = v[seg["struct"]][:-6].reshape(-1, 12)  # nodes 1.., not the root velocities
+        dof = np.r_[st[:, 0], st[:, 1], st[:, 5]]
+        if pattern == 0:
+            bl = np.tile(dof, (nb, 1))
+        else:
+            bl = np.stack([dof * np.exp(2j * np.pi * sign * k / nb) for k in range(nb)])
+        a0, ac, as_ = coleman_transform(bl, psi_k)
+        sh = whirl_shares(a0, ac, as_, weights)
+        fw = 0.5 * (ac + 1j * as_)
+        bw = 0.5 * (ac - 1j * as_)
+        nn1 = st.shape[0]
+        e = weights * np.abs(dof) ** 2
+        content = np.array([e[:nn1].sum(), e[nn1:2 * nn1].sum(), e[2 * nn1:].sum()])
+        content = content / content.sum() if content.sum() > 0 else content
+        shares = {"symmetric": sh["symmetric"], "forward": sh["forward"],
+                  "backward": sh["backward"], "flap": float(content[0]),
+                  "edge": float(content[1]), "torsion": float(content[2])}
+        sig = lg.real
+        modes.append(Mode(
+            frequency_hz=f,
+            frequency_rotating_hz=abs(lam_rot[i].imag) / (2 * math.pi),
+            damping_ratio=float(-sig / abs(lg)),
+            log_decrement_pct=float(-2 * math.pi * sig / lg.imag * 100.0),
+            eigenvalue=complex(lg), pattern=pattern, shares=shares, participation=part,
+            label=label(shares), vector=v,
+            mbc=np.stack([a0, fw, bw]) * np.sqrt(np.r_[weights])[None]))
+    return modes, eig_all
 
 
 def label(shares: dict) -> str:

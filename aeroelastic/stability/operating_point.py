@@ -29,6 +29,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse.linalg as spla
 
 from aeroelastic.stability.linear import CoupledStep, Linearisation, Linearizer
 from aeroelastic.stability.state import RotorState
@@ -51,6 +52,8 @@ class OperatingPoint:
     tip_flap: float = math.nan  # m, blade 1 steady tip deflection
     tip_torsion: float = math.nan  # rad, nose up positive
     tip_speed_ratio: float = math.nan
+    krylov_products: int = 0  # GMRES products (one coupled step each)
+    coupled_steps: int = 0
 
 
 def aero_torque(loads, blade) -> float:
@@ -123,15 +126,52 @@ def symmetric_block(lin: Linearisation) -> np.ndarray:
     return np.vstack([top, bot])
 
 
+class _NewtonMatrix:
+    """Preconditioner of the Newton-Krylov solve: the symmetric block of the Jacobian by parts
+    (:meth:`Linearizer.jacobian` with ``symmetric=True``) minus the identity, the unknown
+    column replaced by the finite-difference response to the wind (``hold = "rpm"``), in
+    units of the finite-difference steps ``scale``, LU-factorised; near-wake states left out
+    of it by ``1 / (decay - 1)``."""
+
+    def __init__(self, sj, scale: np.ndarray, unknown: int, column: np.ndarray | None):
+        self.sj = sj
+        ch = sj.chart
+        n = ch.n_blade + ch.n_collective
+        kept = sj.kept
+        A = sj.matrix - np.eye(kept.size)
+        if column is not None:  # the wind in place of the rotor-speed unknown
+            A[:, int(np.flatnonzero(kept == unknown)[0])] = column[kept]
+        s = scale[kept]
+        self.lu = sla.lu_factor(A * (s[None, :] / s[:, None]))
+        self.kept, self.n = kept, n
+        self.nw = np.r_[sj.near_wake, np.zeros(0, int)]
+        self.nw_factor = None if sj.decay is None else 1.0 / (sj.decay - 1.0)
+
+    def solve(self, b: np.ndarray) -> np.ndarray:
+        x = np.zeros_like(b)
+        x[self.kept] = sla.lu_solve(self.lu, b[self.kept])
+        if self.nw_factor is not None:
+            x[self.nw] = b[self.nw] * self.nw_factor
+        return x
+
+
 def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | None = None,
                          wind0: float | None = None, linearizer: Linearizer | None = None,
-                         lin: Linearisation | None = None, max_iterations: int = 40,
-                         tolerance: float = 0.05, quiet: bool = True, hold: str = "rpm"):
-    """Newton on the fixed point (module docstring). Returns ``(OperatingPoint, Linearisation
-    at the last Jacobian)``; ``start``/``wind0``/``lin`` continue from a neighbouring speed.
+                         lin=None, max_iterations: int = 30,
+                         tolerance: float = 0.05, quiet: bool = True, hold: str = "rpm",
+                         krylov_tolerance: float = 1e-3, max_krylov: int = 60):
+    """Newton-Krylov on the fixed point (module docstring). Returns ``(OperatingPoint, the
+    preconditioner's by-parts symmetric Jacobian)``; ``start``/``wind0``/``lin`` continue from a
+    neighbouring speed (``lin``: its returned Jacobian, reused as preconditioner).
 
     ``hold = "rpm"``: the rotor speed is given, the wind found; ``"wind"``: the wind ``wind0`` is
-    given and the rotor speed found (``rpm`` is the first guess): the runaway's start."""
+    given and the rotor speed found (``rpm`` is the first guess): the runaway's start.
+
+    Each Newton step solves ``(J - I) dz = -r`` in the symmetric subspace by GMRES (relative
+    tolerance ``krylov_tolerance``), its products by directional finite differences of one
+    coupled step each, preconditioned by the by-parts Jacobian (recomputed once when the
+    solve fails or the residual stops falling); a step that does not lower the residual is
+    halved (up to 5 times)."""
     if hold not in ("rpm", "wind"):
         raise ValueError(f"hold must be 'rpm' or 'wind', got {hold!r}")
     if hold == "wind" and wind0 is None:
@@ -140,6 +180,7 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
     linz = linearizer or Linearizer(step)
     omega = rpm * math.pi / 30.0
     R = step.rotor.blade.rotor_radius
+    steps0 = step.counts["coupled"]
     if start is None:
         s0 = step.initial_state()
         wind0 = wind0 or omega * R / 18.0
@@ -152,59 +193,122 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
         x[ch.collective_block.start] = omega - ch.omega
         state = ch.state(x)
     step.wind = wind
+    nw_model = step.case.aero.model == "nw"
+    sj = lin if getattr(lin, "kept", None) is not None else None
+    pre = None
     n_jac = 0
-    last_norm = math.inf
-    lu = None
-    for it in range(max_iterations + 1):
-        ch = linz.chart(state)
-        h = ch.step_sizes()
-        out = step.step(state)
-        r_full = ch.local(out)
-        r, asym = _sym_project(ch, r_full)
-        hz, _ = _sym_project(ch, h)
-        norm = float(np.max(np.abs(r / hz)))
+    krylov = 0
+
+    def residual(st_, wind_):
+        step.wind = wind_
+        try:
+            ch_ = linz.chart(st_)
+            r_full = ch_.local(step.step(st_))
+        except Exception as exc:  # a trial state the structure's Newton cannot step from
+            return None, None, math.inf, str(exc)
+        finally:
+            step.wind = wind
+        r_, asym_ = _sym_project(ch_, r_full)
+        return ch_, r_, float(np.max(np.abs(r_ / _sym_project(ch_, ch_.step_sizes())[0]))), asym_
+
+    ch, r, norm, asym = residual(state, wind)
+    if ch is None:
+        raise OperatingPointError(f"operating point at {rpm:.2f} rpm: the first step failed: {asym}")
+    it = 0
+    while True:
         if not quiet:
             print(f"  op {rpm:.2f} rpm it {it}: V = {wind:.5f} m/s, residual {norm:.3g}, "
-                  f"d omega {r[ch.n_blade]:.3g} rad/s, blade asymmetry {asym:.2g}")
+                  f"d omega {r[ch.n_blade]:.3g} rad/s, blade asymmetry {asym:.2g}", flush=True)
         if not np.isfinite(norm):
             raise OperatingPointError(f"operating point at {rpm:.2f} rpm: the step blew up")
         if norm < tolerance:
             break
-        omega = ch.omega
         if it == max_iterations:
             raise OperatingPointError(
                 f"operating point at {rpm:.2f} rpm: no torque balance after {max_iterations} "
                 f"Newton iterations (residual {norm:.3g}, wind {wind:.3f} m/s)")
-        if lu is None or norm > 0.7 * last_norm:
-            if lin is None or n_jac > 0 or lu is not None:
-                lin = linz.jacobian(state)
-                n_jac += 1
-            A = symmetric_block(lin) - np.eye(ch.n_blade + ch.n_collective)
-            if hold == "rpm":  # wind in place of the rotor-speed unknown
-                dv = 1e-4 * wind
-                step.wind = wind + dv
-                rv, _ = _sym_project(ch, ch.local(step.step(state)))
-                step.wind = wind
-                A[:, ch.n_blade] = (rv - r) / dv
-            lu = sla.lu_factor(A)
-        last_norm = norm
-        dz = sla.lu_solve(lu, -r)
-        dwind = 0.0
+        unknown = ch.n_blade  # the rotor-speed slot: the wind in it for hold = "rpm"
+        scale, _ = _sym_project(ch, ch.step_sizes())
+        dv = 1e-4 * wind
         if hold == "rpm":
-            dwind = float(dz[ch.n_blade])
-            dz[ch.n_blade] = 0.0
-        state = ch.state(_sym_expand(ch, dz))
-        wind = wind + dwind
+            scale[unknown] = dv
+
+        def jvp(z):
+            zs = float(np.max(np.abs(z)))
+            if zs == 0.0:
+                return np.zeros_like(z)
+            dz = scale * (z / zs)
+            x = dz.copy()
+            if hold == "rpm":
+                x[unknown] = 0.0
+            step.wind = wind + (dz[unknown] if hold == "rpm" else 0.0)
+            try:
+                rp, _ = _sym_project(ch, ch.local(step.step(ch.state(_sym_expand(ch, x)))))
+            finally:
+                step.wind = wind
+            return (rp - x - r) / scale * zs
+
+        n = r.size
+        for attempt in range(2):
+            if pre is None:
+                if sj is None or attempt > 0:
+                    sj = linz.jacobian(state, symmetric=True, near_wake=not nw_model)
+                    n_jac += 1
+                col = None
+                if hold == "rpm":
+                    step.wind = wind + dv
+                    rv, _ = _sym_project(ch, ch.local(step.step(state)))
+                    step.wind = wind
+                    col = (rv - r) / dv  # d residual / d wind
+                pre = _NewtonMatrix(sj, scale, unknown, col)
+            # right-preconditioned: GMRES minimises the true residual
+            AM = spla.LinearOperator((n, n), matvec=lambda y: jvp(pre.solve(y)), dtype=float)
+            count = [0, 1.0]
+
+            def progress(res):
+                count[0] += 1
+                count[1] = float(res)
+
+            y, info = spla.gmres(AM, -r / scale, rtol=krylov_tolerance, restart=max_krylov,
+                                 maxiter=1, callback=progress, callback_type="pr_norm")
+            z = pre.solve(y)
+            krylov += count[0]
+            if not quiet:
+                print(f"    GMRES: {count[0]} products, info {info}, preconditioner {n_jac}", flush=True)
+            if info == 0 or count[1] < 0.1:  # converged, or near the finite-difference noise
+                break
+            pre = None  # a fresh preconditioner at this state, once
+        dz = scale * z
+        lam = 1.0
+        for _ in range(6):
+            x = lam * dz
+            dwind = float(x[unknown]) if hold == "rpm" else 0.0
+            if hold == "rpm":
+                x[unknown] = 0.0
+            trial = ch.state(_sym_expand(ch, x))
+            ch_t, r_t, norm_t, asym_t = residual(trial, wind + dwind)
+            if norm_t < norm:
+                break
+            lam *= 0.5
+        else:
+            raise OperatingPointError(
+                f"operating point at {rpm:.2f} rpm: the Newton step does not lower the residual "
+                f"{norm:.3g} (wind {wind:.3f} m/s)")
+        state, wind = trial, wind + dwind
+        ch, r, norm, asym = ch_t, r_t, norm_t, asym_t
         step.wind = wind
+        it += 1
     omega = ch.omega
     rpm = omega * 30.0 / math.pi
     op = OperatingPoint(rpm=rpm, wind=wind, state=state, residual=norm,
                         rotor_acceleration=float(r[ch.n_blade]) / step.dt, iterations=it,
-                        jacobians=n_jac, wall_time=time.perf_counter() - tic)
+                        jacobians=n_jac, wall_time=time.perf_counter() - tic,
+                        krylov_products=krylov,
+                        coupled_steps=step.counts["coupled"] - steps0)
     d = step.rotor.deflections(_kinematics(step, state))
     op.tip_flap, op.tip_torsion = float(d.flap[0, -1]), float(d.torsion[0, -1])
     op.tip_speed_ratio = omega * R / wind
-    return op, lin
+    return op, sj
 
 
 def _kinematics(step, state):
