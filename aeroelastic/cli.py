@@ -144,6 +144,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--seconds", type=float, default=None, help="simulated seconds (coupled)")
     b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="coupled: override a field of the baseline case (repeatable)")
+    b.add_argument("--method", choices=["dense", "matrix-free"], default=None,
+                   help="stability: eigen-solution method (default dense)")
     b.set_defaults(func=_cmd_bench)
 
     m = sub.add_parser("modes", help="natural frequencies and mode shapes of blade and rotor")
@@ -199,10 +201,11 @@ def build_parser() -> argparse.ArgumentParser:
     st.add_argument("--out", required=True,
                     help="output directory (stability.h5, stability.csv, summary.json)")
     st.add_argument("--f-max", type=float, default=8.0, help="highest mode frequency [Hz]")
-    st.add_argument("--method", choices=["matrix-free", "dense"], default="matrix-free",
-                    help="eigen-solution: ARPACK on each blade-pattern block with products by "
-                         "finite differences of the coupled step (matrix-free, default), or the "
-                         "dense Jacobian column by column (dense, all eigenvalues)")
+    st.add_argument("--method", choices=["dense", "matrix-free"], default="dense",
+                    help="dense (default): the blade-pattern blocks column by column, one coupled "
+                         "step per state of a blade (eigenvalues by LAPACK, or ARPACK for the "
+                         "large nw blocks); matrix-free: ARPACK with products by finite "
+                         "differences of the coupled step (agrees; more steps here, README)")
     st.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                     help="override a case field (repeatable)")
     st.add_argument("--quiet", action="store_true", help="no progress lines")

@@ -65,6 +65,32 @@ def test_matrix_free_modes_equal_the_dense_ones(small):
     assert all(b.converged for b in mf.blocks.values())
 
 
+def test_blocks_without_the_full_matrix_and_arpack_on_them(small, monkeypatch):
+    """The blade-pattern blocks accumulated column by column (what an nw rotor needs) give
+    the full Jacobian's modes; ARPACK on the explicit blocks (for blocks too large for LAPACK)
+    gives the same modes in the range it covers."""
+    from threadpoolctl import threadpool_limits
+
+    import aeroelastic.stability.modes as modes_mod
+    from aeroelastic.stability.linear import coupled_blocks
+
+    with threadpool_limits(limits=1):
+        lin = coupled_blocks(small["lz"], small["op"].state)
+        dense, _ = modes_mod.eigen_modes(lin)
+        monkeypatch.setattr(modes_mod, "MAX_DENSE_EIGEN", 100)
+        arpack, _ = modes_mod.eigen_modes(lin, zeta_cover=0.05)
+    assert [md.label for md in dense] == [md.label for md in small["modes"]]
+    for a, b in zip(dense, small["modes"]):
+        assert abs(a.eigenvalue - b.eigenvalue) < 1e-9 * abs(b.eigenvalue)
+    dt = small["step"].dt
+    smallest = {int(k[1]): v["smallest_modulus"] for k, v in lin.eigen_info.items()}
+    covered = [md for md in dense if abs(np.exp(md.eigenvalue * dt)) > smallest[md.pattern]]
+    assert len(covered) >= 20
+    for md in covered:
+        other = min(arpack, key=lambda o: abs(o.eigenvalue - md.eigenvalue))
+        assert abs(other.eigenvalue - md.eigenvalue) < 1e-8 * abs(md.eigenvalue)
+
+
 def test_rpm_range_and_bad_input():
     from aeroelastic.stability.analysis import parse_rpm_range
 

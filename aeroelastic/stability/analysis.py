@@ -23,7 +23,7 @@ import numpy as np
 from aeroelastic import __version__
 from aeroelastic.config import CaseConfig, to_table
 from aeroelastic.stability.harmonic import matrix_free_modes
-from aeroelastic.stability.linear import CoupledStep, Linearizer, coupled_jacobian
+from aeroelastic.stability.linear import CoupledStep, Linearizer, coupled_blocks, coupled_jacobian
 from aeroelastic.stability.modes import eigen_modes, track
 from aeroelastic.stability.operating_point import OperatingPointError, find_operating_point
 from aeroelastic.stability.state import RotorState, rotate_state
@@ -63,14 +63,16 @@ METHODS = ("matrix-free", "dense")
 
 
 class StabilityAnalysis:
-    """``method``: ``"matrix-free"`` (ARPACK on each blade-pattern block, products by
-    directional finite differences of the coupled step: :mod:`.harmonic`) or ``"dense"``
-    (the Jacobian column by column: :func:`.linear.coupled_jacobian`, all eigenvalues);
-    ``zeta_cover``: the matrix-free solution finds every mode up to ``f_max`` whose damping
-    ratio is below it (at least)."""
+    """``method``: ``"dense"`` (the blade-pattern blocks column by column, one coupled step per
+    state of a blade: :func:`.linear.coupled_blocks`; all eigenvalues by LAPACK, or for blocks
+    of more than :data:`.modes.MAX_DENSE_EIGEN` states (``nw``) those of largest modulus by
+    ARPACK on the explicit block) or ``"matrix-free"`` (ARPACK with products by directional
+    finite differences of the coupled step: :mod:`.harmonic`; agrees with dense, but needs
+    more coupled steps than dense here: README); ``zeta_cover``: ARPACK finds every mode up to
+    ``f_max`` whose damping ratio is below it (at least)."""
 
     def __init__(self, case: CaseConfig, f_max: float = 8.0, quiet: bool = False,
-                 method: str = "matrix-free", zeta_cover: float = 0.05):
+                 method: str = "dense", zeta_cover: float = 0.02):
         if method not in METHODS:
             raise ValueError(f"stability method must be one of {METHODS}, got {method!r}")
         self.case = case
@@ -115,8 +117,9 @@ class StabilityAnalysis:
             lin_parts = lin
             info = {}
             if self.method == "dense":
-                lin = coupled_jacobian(self.linearizer, op.state)
-                modes, eigs = eigen_modes(lin, self.f_max)
+                lin = coupled_blocks(self.linearizer, op.state)
+                modes, eigs = eigen_modes(lin, self.f_max, zeta_cover=self.zeta_cover)
+                info = getattr(lin, "eigen_info", {})
             else:
                 modes, eigs, lin = matrix_free_modes(
                     self.step, self.linearizer, op.state, self.f_max, k=k,
@@ -266,7 +269,7 @@ class StabilityAnalysis:
 
 
 def run_stability(case: CaseConfig, rpms, out_dir: Path, f_max: float = 8.0,
-                  quiet: bool = False, method: str = "matrix-free") -> dict:
+                  quiet: bool = False, method: str = "dense") -> dict:
     an = StabilityAnalysis(case, f_max=f_max, quiet=quiet, method=method)
     try:
         an.run(rpms)
@@ -386,7 +389,7 @@ def azimuth_check(linearizer: Linearizer, op, angle_deg: float = 40.0, f_max: fl
 
 
 def run_stability_cli(case: CaseConfig, rpms, out_dir: Path, f_max: float = 8.0,
-                      quiet: bool = False, method: str = "matrix-free") -> dict:
+                      quiet: bool = False, method: str = "dense") -> dict:
     """:func:`run_stability` on one BLAS thread (dense eigen-solutions: several threads on a
     shared machine were 8x slower, measured)."""
     from threadpoolctl import threadpool_limits

@@ -273,6 +273,7 @@ class Linearisation:
     wind: float
     wall_time: float
     counts: dict
+    blocks: tuple | None = None  # (symmetric, cyclic) blade-pattern blocks, when no full matrix
 
 
 @dataclass
@@ -589,3 +590,33 @@ def coupled_jacobian(lz: Linearizer, reference: RotorState) -> Linearisation:
     sp = _Spaces(ch)
     J = sp.expand(data, m, ch.n_collective, m)
     return Linearisation(ch, reference, J, st.dt, ch.omega, st.wind, time.perf_counter() - tic, {})
+
+
+def coupled_blocks(lz: Linearizer, reference: RotorState) -> Linearisation:
+    """:func:`coupled_jacobian`'s blade-pattern blocks, accumulated column by column without the
+    full matrix (an ``nw`` rotor has ~8000 states per blade: the full matrix would need 4 GB):
+    ``sym = [[sum_k C_k, J_0c], [nb J_c0, J_cc]]``, ``cyc = sum_k C_k w^-k``."""
+    tic = time.perf_counter()
+    st = lz.step
+    ch = lz.chart(reference)
+    nb, m, c = ch.nb, ch.n_blade, ch.n_collective
+    h = ch.step_sizes()
+    base = ch.local(st.step(reference))
+    w = np.exp(-2j * np.pi * np.arange(nb) / nb)
+    sym = np.empty((m + c, m + c))
+    cyc = np.empty((m, m), complex)
+    cols = np.r_[np.arange(m), nb * m + np.arange(c)]
+    for i, j in enumerate(cols):
+        x = np.zeros(ch.size)
+        x[j] = h[j]
+        y = (ch.local(st.step(ch.state(x))) - base) / h[j]
+        yb = y[:nb * m].reshape(nb, m)
+        if i < m:
+            sym[:m, i] = yb.sum(axis=0)
+            sym[m:, i] = nb * y[nb * m:]
+            cyc[:, i] = w @ yb
+        else:
+            sym[:m, i] = yb[0]
+            sym[m:, i] = y[nb * m:]
+    return Linearisation(ch, reference, None, st.dt, ch.omega, st.wind,
+                         time.perf_counter() - tic, {}, blocks=(sym, cyc))

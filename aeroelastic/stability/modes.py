@@ -53,6 +53,8 @@ class Mode:
 
 
 def _blocks(lin):
+    if getattr(lin, "blocks", None) is not None:
+        return lin.blocks
     ch = lin.chart
     J = lin.jacobian
     nb = ch.nb
@@ -73,15 +75,31 @@ def _eig_reduced(A):
     return mu, vr, live
 
 
-def eigen_modes(lin, f_max: float = 8.0, max_damping_ratio: float = 0.95):
+#: blocks larger than this go to ARPACK (the dense eigen-solution of an ``nw`` block of ~8000
+#: states would take hours on one core)
+MAX_DENSE_EIGEN = 3000
+
+
+def eigen_modes(lin, f_max: float = 8.0, max_damping_ratio: float = 0.95,
+                zeta_cover: float = 0.02):
     """All modes of a :class:`~aeroelastic.stability.linear.Linearisation` up to ``f_max``
-    (ground frame); returns ``(modes, all_eigenvalues)`` (the latter ground frame, 1/s)."""
+    (ground frame); returns ``(modes, all_eigenvalues)`` (the latter ground frame, 1/s).
+    Blocks above :data:`MAX_DENSE_EIGEN` states: the eigenvalues of largest modulus by ARPACK
+    on the explicit block, every mode with damping ratio below ``zeta_cover`` up to ``f_max``
+    at least (:func:`.harmonic.explicit_block_eigen`)."""
     sym, cyc = _blocks(lin)
     modes, eig_all = [], []
+    lin.eigen_info = {}
     for pattern, A in ((0, sym), (1, cyc)):
-        mu, vr, live = _eig_reduced(A)
-        v = np.zeros((A.shape[0], mu.size), complex)
-        v[live] = vr
+        if A.shape[0] > MAX_DENSE_EIGEN:
+            from aeroelastic.stability.harmonic import explicit_block_eigen
+
+            mu, v, info = explicit_block_eigen(A, lin.dt, f_max, zeta_cover)
+            lin.eigen_info[f"n{pattern}"] = info
+        else:
+            mu, vr, live = _eig_reduced(A)
+            v = np.zeros((A.shape[0], mu.size), complex)
+            v[live] = vr
         md, lg = modes_from_eigenpairs(lin.chart, lin.dt, lin.rotor_speed, pattern, mu, v,
                                        f_max, max_damping_ratio)
         modes += md
