@@ -62,6 +62,10 @@ class OnsetDetector:
         self._count += 1
         return self.onset
 
+    def final(self) -> Onset | None:
+        """Nothing left to evaluate when the run ends early: every step was tested."""
+        return self.onset
+
     def describe(self) -> str:
         return (f"first step after the start-up window with omega_i < omega_{{i-1}} - "
                 f"{self.tolerance:g} rad/s (thesis 6.1)")
@@ -100,6 +104,7 @@ class SustainedDropDetector:
         self.onset: Onset | None = None
         self._block, self._sum, self._n = -1, 0.0, 0
         self._peak, self._peak_time = -math.inf, math.nan
+        self._dt, self._t_last = 0.0, math.nan
 
     def update(self, t: float, omega: float) -> Onset | None:
         if self.onset is not None or t <= self.startup:
@@ -115,8 +120,20 @@ class SustainedDropDetector:
                     self.onset = Onset(index=-1, time=float(self._peak_time),
                                        rotor_speed=float(self._peak))
             self._block, self._sum, self._n = block, 0.0, 0
+        if self._n:
+            self._dt = t - self._t_last
+        self._t_last = t
         self._sum += float(omega)
         self._n += 1
+        return self.onset
+
+    def final(self) -> Onset | None:
+        """The rule applied to the data so far when the run ends early (a blow-up): the open
+        block counts if it spans at least half a window."""
+        if self.onset is None and self._n * self._dt >= 0.5 * self.window and \
+                self._sum / self._n < self._peak * (1.0 - self.drop):
+            self.onset = Onset(index=-1, time=float(self._peak_time),
+                               rotor_speed=float(self._peak))
         return self.onset
 
     def describe(self) -> str:

@@ -391,6 +391,7 @@ class RunawayRun:
             except Diverged as exc:
                 self.status = "diverged"
                 self.message = f"solution blew up: {exc}; data up to t = {self.rotor.time:.3f} s kept"
+                self._onset_at_blow_up()
             except Exception as exc:
                 self.status = "failed"
                 self.message = f"{type(exc).__name__}: {exc} at t = {self.rotor.time:.3f} s"
@@ -405,6 +406,18 @@ class RunawayRun:
                 _write_json(self.out / "summary.json", summary)
                 prog.close(self.result_line())
         return summary
+
+    def _onset_at_blow_up(self) -> None:
+        """A blow-up after the mode fit (the vibration past 0.1 m: flutter) but before the onset
+        rule fired: the rule applied to the data up to the blow-up (``detector.final``)."""
+        rs = self.run_state
+        if not math.isnan(rs.onset_time) or not rs.mode_done:
+            return
+        onset = self.detector.final()
+        if onset is not None:
+            rs.onset_time, rs.onset_speed = onset.time, onset.rotor_speed
+            rs.onset_wind = float(self.rotor.wind_speed(onset.time))
+            self.message += "; onset from the data up to the blow-up"
 
     def _interrupt_message(self) -> str:
         t = self.rotor.time

@@ -6,9 +6,9 @@
 
 Runs the coupled rotor at the case's wind (held: ``wind.hold_time`` should cover the run), with
 the ``[simulation.disturbance]`` pulse at ``--start``; then band-passes the flap tip deflections
-(0.75-1.25 x the mode frequency), takes the pattern's component (collective: the blade mean;
+(``--band``: 0.75-1.25 x the mode frequency by default), takes the pattern's component (collective: the blade mean;
 blade1 / whirl: blade 1 minus the blade mean) and fits ``A exp(sigma t) cos(2 pi f t - phi)``
-over ``--window`` seconds from 0.5 s after the pulse. Prints the frequency, ``sigma`` [1/s], the
+over ``--window`` seconds from ``--delay`` (0.5) s after the pulse. Prints the frequency, ``sigma`` [1/s], the
 damping ratio and the logarithmic decrement, to compare with the stability analysis' damping of
 that mode at the same rotor speed (``aeroelastic stability``). With ``--at-rpm R`` the run
 starts settled at the stability analysis' operating point of R rpm (the wind of its torque
@@ -47,12 +47,16 @@ def main():
     ap.add_argument("--duration", type=float, default=0.1)
     ap.add_argument("--start", type=float, default=40.0)
     ap.add_argument("--window", type=float, default=8.0)
+    ap.add_argument("--delay", type=float, default=0.5,
+                    help="s after the pulse before the fit (let the faster modes die out)")
+    ap.add_argument("--band", type=float, default=0.25,
+                    help="half width of the band-pass, fraction of the mode frequency")
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--at-rpm", type=float, help="start settled at the stability analysis' "
                     "operating point of this rotor speed (its wind held)")
     ap.add_argument("--json")
     a = ap.parse_args()
-    end = a.start + a.duration + 0.5 + a.window
+    end = a.start + a.duration + a.delay + a.window
     case_keys = a.set + [
         f"simulation.disturbance.amplitude={a.amplitude}", f"simulation.disturbance.pattern={a.pattern}",
         f"simulation.disturbance.start_time={a.start}", f"simulation.disturbance.duration={a.duration}",
@@ -78,11 +82,11 @@ def main():
         rotor.close()
     t, tips = np.array(t), np.array(tips)
     fs = 1.0 / rotor.dt
-    sos = butter(4, [0.75 * a.mode_frequency, 1.25 * a.mode_frequency], btype="band", fs=fs, output="sos")
+    sos = butter(4, [(1 - a.band) * a.mode_frequency, (1 + a.band) * a.mode_frequency], btype="band", fs=fs, output="sos")
     band = sosfiltfilt(sos, tips, axis=0)
     mean = band.mean(axis=1)
     y = mean if a.pattern == "collective" else band[:, 0] - mean
-    t0 = a.start + a.duration + 0.5
+    t0 = a.start + a.duration + a.delay
     sel = (t >= t0) & (t <= t0 + a.window)
     fit = damped_fit(t[sel], y[sel], a.mode_frequency)
     w = 2 * np.pi * fit["frequency_hz"]

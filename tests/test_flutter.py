@@ -137,3 +137,23 @@ def test_sustained_drop_ignores_turbulent_lulls_and_finds_the_flutter_peak():
     second = SustainedDropDetector(10.0, 2.0, 0.01)
     second.restore(first.state())
     assert _run_detector(second, t[half:], omega[half:]) == onset
+
+
+def test_sustained_drop_at_a_blow_up_uses_the_open_block():
+    """A run that blows up inside the block that would show the drop: ``final`` applies the
+    rule to the open block (at least half a window) and finds the same peak; cut before the
+    drain began it finds nothing."""
+    from aeroelastic.flutter import SustainedDropDetector
+
+    t, omega = _runaway()
+    det = SustainedDropDetector(10.0, 2.0, 0.01)
+    fired = next(i for i, (ti, wi) in enumerate(zip(t, omega)) if det.update(ti, wi))
+    full = det.onset
+    cut = SustainedDropDetector(10.0, 2.0, 0.01)
+    n = fired - int(0.3 / (t[1] - t[0]))  # blown up 0.3 s before that block closed
+    assert _run_detector(cut, t[:n], omega[:n]) is None
+    assert cut.final() == full
+    early = SustainedDropDetector(10.0, 2.0, 0.01)
+    m = int(np.searchsorted(t, full.time - 10.0))
+    _run_detector(early, t[:m], omega[:m])
+    assert early.final() is None
