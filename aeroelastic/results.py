@@ -24,6 +24,10 @@ import h5py
 import numpy as np
 
 CHUNK_ROWS = 256
+#: HDF5 forgets freed space when a file is closed, so every append (copy, reopen, resize) leaked
+#: the rewritten last chunk of every dataset: a run.h5 grew to 5x its data (62 MB for 12 MB) and
+#: every flush copied that. Persisting the free-space manager lets the reopened file reuse it.
+PERSISTENT_FREE_SPACE = {"fs_strategy": "fsm", "fs_persist": True}
 
 
 class StreamWriter:
@@ -117,7 +121,7 @@ class StreamWriter:
     def _rewrite(self, edit: Callable[[h5py.File], None], new: bool = False) -> None:
         """Copy the file, edit the copy, rename it over the file (atomic)."""
         if new or not self.path.exists():
-            with h5py.File(self.tmp_path, "w") as f:
+            with h5py.File(self.tmp_path, "w", **PERSISTENT_FREE_SPACE) as f:
                 edit(f)
         else:
             shutil.copyfile(self.path, self.tmp_path)

@@ -39,3 +39,20 @@ def test_checkpoint_round_trip_of_nested_states(tmp_path):
     assert back["t"] == 3.5 and back["rotor"].inner.flag is True and back["rotor"].other is None
     np.testing.assert_array_equal(back["rotor"].inner.x, state["rotor"].inner.x)
     np.testing.assert_array_equal(back["aero"]["w"], np.ones((3, 4)))
+
+
+def test_many_flushes_do_not_grow_the_file_beyond_its_data(tmp_path):
+    """Every flush rewrites the last, partly filled chunk of each dataset; the file must reuse
+    the freed space (without it this file grew to 18 MB for 0.23 MB of data)."""
+    import h5py
+
+    path = tmp_path / "run.h5"
+    rng = np.random.default_rng(0)
+    with StreamWriter(path, flush_every=10) as w:
+        for i in range(2000):
+            w.append("ts", {"time": i * 0.01, "tip": rng.random(3)})
+            if i % 10 == 0:
+                w.append("dist", {"flap": rng.random((3, 40))})
+    with h5py.File(path, "r") as f:
+        data = sum(f[g][k].id.get_storage_size() for g in f for k in f[g])
+    assert data > 0 and path.stat().st_size < 2.0 * data + 64 * 1024
