@@ -3,12 +3,18 @@
 
     .venv/bin/python scripts/turbulence_table.py SWEEP_DIR [--csv out.csv]
 
-Per finished case (``cases/*/summary.json``): the sweep's critical speed (the onset rule of the
-case, ``sustained_drop`` in ``sweep_turbulence.toml``), and the rotor speed when the blade-1 flap
-tip amplitude first reached 0.1 m (the mode-fit time of paper IV 3.2, ``mode_time_s``): a
-second measure that needs no rotor speed drop, so it also exists for runs that blew up while the
-rotor was still speeding up. Then per model and intensity the mean, min and max over the seeds.
-Markdown on stdout.
+Per finished case (``cases/*/summary.json``):
+- ``critical``: the sweep's critical speed (the case's onset rule, ``sustained_drop`` in
+  ``sweep_turbulence.toml``: the peak 2 s block mean of the rotor speed once a block is 1 %
+  below it); none when the solution blew up before the rotor slowed by 1 %;
+- ``peak``: the highest 2 s block mean of the rotor speed after the start-up window over the
+  whole run: the same number where the onset rule fired (the run stops 5 s later), and the
+  speed the flutter vibration had reached when a run blew up (a flutter run: the blade-1 flap
+  tip amplitude past 0.1 m, the mode fitted). The Fig. 6.4 measure, defined for every run;
+- ``at 0.1 m``: the rotor speed when the flap tip amplitude first reached 0.1 m (the mode-fit
+  time, paper IV 3.2): meaningless at high intensities, where the turbulent flap response
+  itself passes 0.1 m (its mode frequency then is the rotor's, ~0.2 Hz).
+Then per model and intensity the mean, min and max of ``peak`` over the seeds. Markdown on stdout.
 """
 import argparse
 import csv
@@ -28,18 +34,31 @@ def case_rows(sweep_dir: Path) -> list[dict]:
             continue
         s = json.loads((d / "summary.json").read_text())
         turb = s["case"]["wind"].get("turbulence", {})
+        with h5py.File(d / "run.h5", "r") as f:
+            t, om = f["timeseries/time"][:], f["timeseries/rotor_speed"][:] * 30.0 / math.pi
         at_mode = math.nan
         if s.get("mode_time_s") is not None:
-            with h5py.File(d / "run.h5", "r") as f:
-                t, om = f["timeseries/time"][:], f["timeseries/rotor_speed"][:]
-            at_mode = float(np.interp(s["mode_time_s"], t, om)) * 30.0 / math.pi
+            at_mode = float(np.interp(s["mode_time_s"], t, om))
+        peak = peak_block_mean(t, om, s["startup_window_s"], s["case"]["simulation"].get(
+            "onset_window", 2.0))
         crit = s.get("critical_rotor_speed_rpm")
         rows.append({"model": s["aero_model"], "intensity_pct": 100.0 * turb.get("intensity", 0.0),
                      "seed": turb.get("seed"), "status": s["status"],
-                     "critical_rpm": math.nan if crit is None else crit,
+                     "critical_rpm": math.nan if crit is None else crit, "peak_rpm": peak,
                      "rpm_at_0.1m": at_mode, "mode": s.get("mode_type") or "-",
                      "frequency_hz": s.get("flutter_frequency_hz") or math.nan})
     return rows
+
+
+def peak_block_mean(t, om, startup: float, window: float) -> float:
+    """Highest mean of the rotor speed over consecutive ``window`` s blocks after ``startup``
+    (the blocks of :class:`aeroelastic.flutter.SustainedDropDetector`; the last, open block
+    counts if it spans half a window)."""
+    sel = t > startup
+    block = ((t[sel] - startup) // window).astype(int)
+    sums, counts = np.bincount(block, om[sel]), np.bincount(block)
+    ok = counts >= 0.5 * counts.max()
+    return float(np.max(sums[ok] / counts[ok])) if ok.any() else math.nan
 
 
 def _stats(vals):
@@ -53,21 +72,22 @@ def main():
     ap.add_argument("--csv", type=Path)
     a = ap.parse_args()
     rows = case_rows(a.sweep_dir)
-    print("| model | TI [%] | seed | status | critical [rpm] | at 0.1 m [rpm] | mode, Hz |")
-    print("|---|---|---|---|---|---|---|")
+    print("| model | TI [%] | seed | status | critical [rpm] | peak [rpm] | at 0.1 m [rpm] | mode, Hz |")
+    print("|---|---|---|---|---|---|---|---|")
     for r in sorted(rows, key=lambda r: (r["model"], r["intensity_pct"], r["seed"])):
         print(f"| {r['model']} | {r['intensity_pct']:g} | {r['seed']} | {r['status']} | "
-              f"{r['critical_rpm']:.2f} | {r['rpm_at_0.1m']:.2f} | {r['mode']}, "
+              f"{r['critical_rpm']:.2f} | {r['peak_rpm']:.2f} | {r['rpm_at_0.1m']:.2f} | {r['mode']}, "
               f"{r['frequency_hz']:.2f} |")
     groups = defaultdict(list)
     for r in rows:
         groups[(r["model"], r["intensity_pct"])].append(r)
-    print("\n| model | TI [%] | seeds | critical mean (min-max) [rpm] | at 0.1 m mean (min-max) [rpm] |")
+    print("\n| model | TI [%] | seeds | peak: mean (min-max) [rpm] | vs 0 % |")
     print("|---|---|---|---|---|")
+    base = {m: _stats([r["peak_rpm"] for r in sub])[0] for (m, ti), sub in groups.items() if ti == 0}
     for (model, ti), sub in sorted(groups.items()):
-        c, a01 = _stats([r["critical_rpm"] for r in sub]), _stats([r["rpm_at_0.1m"] for r in sub])
-        print(f"| {model} | {ti:g} | {len(sub)} | {c[0]:.2f} ({c[1]:.2f}-{c[2]:.2f}), n={c[3]} | "
-              f"{a01[0]:.2f} ({a01[1]:.2f}-{a01[2]:.2f}), n={a01[3]} |")
+        p = _stats([r["peak_rpm"] for r in sub])
+        rel = 100.0 * (p[0] / base[model] - 1.0) if model in base else math.nan
+        print(f"| {model} | {ti:g} | {p[3]} | {p[0]:.2f} ({p[1]:.2f}-{p[2]:.2f}) | {rel:+.1f} % |")
     if a.csv:
         with open(a.csv, "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))
