@@ -323,3 +323,38 @@ def test_summary_names_the_crossing_and_modes_unstable_below_the_range():
     assert s["critical_rotor_speed_rpm"] == pytest.approx(18.75)
     assert s["critical_mode"] == "BW edge-flap"
     assert "BW edge" in s["message"] and "below the range" in s["message"]
+
+
+@pytest.fixture(scope="module")
+def small_nw():
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability.linear import CoupledStep, Linearizer, coupled_blocks
+    from aeroelastic.stability.modes import eigen_modes
+    from aeroelastic.stability.operating_point import find_operating_point
+
+    case = load_case(case_data_dir() / "runaway.toml",
+                     ["aero.model=nw", "structure.n_elements=6", "aero.n_sections=10"])
+    with threadpool_limits(limits=1):
+        step = CoupledStep(case, RPM, 1.0)
+        lz = Linearizer(step)
+        op, _ = find_operating_point(step, RPM, linearizer=lz)
+        lin = coupled_blocks(lz, op.state)
+        modes, _ = eigen_modes(lin)
+    yield {"step": step, "op": op, "lin": lin, "modes": modes}
+    step.close()
+
+
+def test_nw_least_damped_mode_grows_as_a_time_simulation(small_nw):
+    """Near wake (its trailed-vorticity states in the linearisation): the time simulation
+    started from the least damped eigenvector grows at the eigenvalue's rate within 1 % and
+    oscillates at its frequency within 0.1 %."""
+    from aeroelastic.stability.analysis import cross_check, least_damped
+
+    op = small_nw["op"]
+    assert abs(op.rotor_acceleration) < 1e-4 and 15.0 < op.tip_speed_ratio < 24.0
+    md = least_damped(small_nw["modes"])
+    assert md.damping_ratio < 0.0  # the small rotor's cyclic edge-flap mode at 18 rpm
+    r = cross_check(small_nw["step"], small_nw["lin"], md, seconds=4.0, amplitude=1e-4)
+    assert r["sigma_fit"] == pytest.approx(md.eigenvalue.real, rel=1e-2)
+    assert r["frequency_fit_hz"] == pytest.approx(md.frequency_hz, rel=1e-3)

@@ -78,6 +78,10 @@ def _eig_reduced(A):
 #: blocks larger than this go to ARPACK (the dense eigen-solution of an ``nw`` block of ~8000
 #: states would take hours on one core)
 MAX_DENSE_EIGEN = 3000
+#: first numbers of eigenvalues asked of ARPACK (symmetric, cyclic): above the ~250 / ~50 roots
+#: with |mu| > 0.99 of the base rotor (far-wake filters in the symmetric block), below the
+#: near-wake decay roots (|mu| <= 0.985) that crowd the spectrum under them
+EXPLICIT_K = (280, 80)
 
 
 def eigen_modes(lin, f_max: float = 8.0, max_damping_ratio: float = 0.95,
@@ -94,7 +98,8 @@ def eigen_modes(lin, f_max: float = 8.0, max_damping_ratio: float = 0.95,
         if A.shape[0] > MAX_DENSE_EIGEN:
             from aeroelastic.stability.harmonic import explicit_block_eigen
 
-            mu, v, info = explicit_block_eigen(A, lin.dt, f_max, zeta_cover)
+            mu, v, info = explicit_block_eigen(A, lin.dt, f_max, zeta_cover,
+                                               k=EXPLICIT_K[pattern])
             lin.eigen_info[f"n{pattern}"] = info
         else:
             mu, vr, live = _eig_reduced(A)

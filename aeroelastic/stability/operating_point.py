@@ -39,6 +39,11 @@ class OperatingPointError(RuntimeError):
     pass
 
 
+#: residual (in finite-difference steps) at which a Newton step that lowers it no more is the
+#: noise of the converged coupled step (near wake: ~0.2), not a failure
+NOISE_RESIDUAL = 1.0
+
+
 @dataclass
 class OperatingPoint:
     rpm: float
@@ -74,7 +79,7 @@ def presettle(step: CoupledStep, state: RotorState, wind0: float, big_dt: float 
         loads = None
         for i in range(n_big + n_small):
             dt = big_dt if i < n_big else step.dt
-            if i == n_big and a.near_wake is not None:  # relaxation for the true dt
+            if i in (0, n_big) and a.near_wake is not None:  # relaxation for this dt
                 a = replace(a, relaxation_reference=np.full(3, np.nan))
             aero._fw_cache = None
             loads, a = aero.step(a, skin, dt)
@@ -291,6 +296,8 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
                 break
             lam *= 0.5
         else:
+            if norm < NOISE_RESIDUAL:  # at the noise of the converged steps: done
+                break
             raise OperatingPointError(
                 f"operating point at {rpm:.2f} rpm: the Newton step does not lower the residual "
                 f"{norm:.3g} (wind {wind:.3f} m/s)")
