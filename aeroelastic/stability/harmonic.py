@@ -25,13 +25,21 @@ Which eigenvalues. ``|mu| = exp(sigma dt)``: for ``k`` eigenvalues of largest mo
 every eigenvalue with ``|mu| > mu_k`` (the smallest of them) is among them, i.e. every mode of
 ground frequency f with damping ratio below ``zeta_c(f)``, ``sigma_c = ln(mu_k) / dt``
 (:func:`complete_below`). ``k`` grows until ``mu_k`` is below ``exp(-zeta_cover 2 pi f_max dt /
-sqrt(1 - zeta_cover^2))``. Measured (base NREL 5 MW blade, bem, 18 rpm, 1425 / 1218 states in
-the symmetric / cyclic block): the spectrum is crowded near the unit circle by the slow aero
-states -- 121 / 2 eigenvalues with ``|mu| > 0.999`` (far-wake dynamic-inflow filters, which are
-collective, hence in the symmetric block), 407 / 206 with ``|mu| > 0.95`` -- so ARPACK needs
-about as many products as the dense Jacobian has columns for bem (README, stability section);
-near-wake states decay by ``exp(-dbeta / Phi)`` per step, up to 0.985 for the small test rotor,
-i.e. they are not fast, and they crowd the same region.
+sqrt(1 - zeta_cover^2))``.
+
+Measured: it agrees with the dense Jacobian (small test rotor, bem: every mode with damping
+ratio < 0.2 in the covered range within 1e-4 of its eigenvalue; ``test_stability.py``), but it
+is not cheaper here. The spectrum of the step is crowded near the unit circle: base NREL 5 MW
+blade, bem, 18 rpm (1425 / 1218 states in the symmetric / cyclic block): 121 / 2 eigenvalues
+with ``|mu| > 0.999`` (the far-wake dynamic-inflow filters, collective, hence symmetric),
+248 / 51 above 0.99, 407 / 206 above 0.95; near-wake states decay by ``exp(-dbeta / Phi)`` per
+step, up to 0.985 (3300 of the 6560 near-wake states of a blade above 0.95), i.e. they are slow
+too. ARPACK then needs more products than the block has columns: small rotor bem 436 + 253
+products (k = 130 / 100) against 399 columns; small rotor nw 4002 + 3267 (k = 250) against 839
+columns (204 s against 16 s); base bem symmetric block alone 8001 products (k = 300, tol 1e-8:
+the finite-difference noise of the products slows the restarts) against 1426 columns. The
+``dense`` method (:func:`.linear.coupled_blocks`, ARPACK on the *explicit* blocks when they
+are too large for LAPACK: :func:`explicit_block_eigen`) is therefore the default.
 """
 from __future__ import annotations
 
@@ -246,6 +254,7 @@ def explicit_block_eigen(A: np.ndarray, dt: float, f_max: float, zeta_cover: flo
 
     op = spla.LinearOperator(A.shape, matvec=mv, dtype=A.dtype)
     v0 = np.random.default_rng(0).standard_normal(d)
+    grown = False
     while True:
         k = int(min(k, d - 2))
         ncv = int(min(d, max(2 * k + 1, k + 100)))
@@ -255,9 +264,9 @@ def explicit_block_eigen(A: np.ndarray, dt: float, f_max: float, zeta_cover: flo
         except spla.ArpackNoConvergence as exc:
             mu, z, converged = exc.eigenvalues, exc.eigenvectors, False
         smallest = float(np.min(np.abs(mu))) if mu.size else 1.0
-        if smallest <= target or k >= min(max_k, d - 2):
+        if smallest <= target or k >= min(max_k, d - 2) or grown:
             break
-        k = int(1.6 * k)
+        k, grown = int(1.6 * k), True  # once: below lies the crowd of near-wake roots
     return mu, z, {"k": k, "ncv": ncv, "products": count[0], "smallest_modulus": smallest,
                    "converged": converged, "complete_below_damping_ratio_at_f_max":
                        complete_below(smallest, dt, f_max), "wall_time_s": time.perf_counter() - tic}

@@ -24,8 +24,10 @@ balance of the small test rotor by 0.8 % in wind). Both are therefore states of 
 Jacobian
 --------
 ``coupled_jacobian``: finite differences of whole coupled steps, columns of blade 0 and of the
-collective states only (the circulant structure gives the others). This is the one the modes
-come from: a time simulation started from the least damped eigenvector of the small test rotor
+collective states only (the circulant structure gives the others); ``coupled_blocks``: the same
+columns accumulated straight into the blade-pattern blocks (no full matrix: an ``nw`` rotor has
+~8000 states per blade). This is the one the modes come from (the matrix-free alternative,
+ARPACK on coupled-step products, is :mod:`.harmonic`): a time simulation started from the least damped eigenvector of the small test rotor
 grows at sigma = 0.2973 1/s at 2.5349 Hz (blade frame) against 0.2977 / 2.5349 from it.
 
 ``Linearizer.jacobian`` (by parts) is cheaper and serves as the Newton matrix of the operating
@@ -603,8 +605,8 @@ def coupled_blocks(lz: Linearizer, reference: RotorState) -> Linearisation:
     h = ch.step_sizes()
     base = ch.local(st.step(reference))
     w = np.exp(-2j * np.pi * np.arange(nb) / nb)
-    sym = np.empty((m + c, m + c))
-    cyc = np.empty((m, m), complex)
+    sym = np.empty((m + c, m + c), order="F")  # filled by columns
+    cyc = np.empty((m, m), complex, order="F")
     cols = np.r_[np.arange(m), nb * m + np.arange(c)]
     for i, j in enumerate(cols):
         x = np.zeros(ch.size)

@@ -8,15 +8,22 @@ fixed point of P is a steady state of the runaway at that speed: zero aerodynami
 near and far wake.
 
 Method (measured against settling by simulation: the dynamic inflow and the lightly damped
-edgewise modes settle with time constants of 20-50 s, i.e. thousands of coupled steps; Newton
-needs one Jacobian and ~10 steps):
+edgewise modes settle with time constants of 20-50 s, i.e. thousands of coupled steps):
 
 1. start: the model's centrifugal equilibrium at Omega; the aero model alone stepped with the
    blades frozen (large steps to settle the far wake filters, then steps of dt for the
-   dt-dependent near wake and shed vorticity), with a secant on V for zero aerodynamic torque;
-2. Newton on ``P(x; V) - x = 0`` in the symmetric (all blades alike) subspace, with V in place
-   of the rotor-speed unknown, using the Jacobian of :class:`.linear.Linearizer` (recomputed
-   only when the residual stops falling fast: chord iterations).
+   dt-dependent near wake and shed vorticity; the near-wake relaxation factor re-estimated for
+   each), with a secant on V for zero aerodynamic torque;
+2. Newton-Krylov on ``P(x; V) - x = 0`` in the symmetric (all blades alike) subspace, with V in
+   place of the rotor-speed unknown: each Newton step by right-preconditioned GMRES whose
+   products are directional finite differences of one coupled step, preconditioned by the
+   symmetric block of the Jacobian by parts (:meth:`.linear.Linearizer.jacobian`, assembled
+   without the full matrix; near-wake states left out of it but for their own decay), which is
+   computed once and reused at the next rotor speed. The chord iteration with that Jacobian
+   alone converged linearly (rate ~0.5: it is 12 % off in the critical eigenvalue, see
+   :mod:`.linear`) and needed 20 iterations and 4 Jacobians; GMRES needs 10-30 products per
+   Newton step and Newton 5-8 steps (base rotor, 18 rpm: 12 s instead of 43 s, same machine,
+   loaded).
 
 An operating point that does not converge raises :class:`OperatingPointError` naming the rotor
 speed.
