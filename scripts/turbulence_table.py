@@ -1,7 +1,8 @@
 #!/usr/bin/env python
 """Fig. 6.4 table from a turbulence sweep folder: two flutter speeds per case.
 
-    .venv/bin/python scripts/turbulence_table.py SWEEP_DIR [--csv out.csv]
+    .venv/bin/python scripts/turbulence_table.py SWEEP_DIR [--csv out.csv] [--plot out.png]
+        [--reference MODEL=RPM ...]
 
 Per finished case (``cases/*/summary.json``):
 - ``critical``: the sweep's critical speed (the case's onset rule, ``sustained_drop`` in
@@ -66,10 +67,39 @@ def _stats(vals):
     return (np.mean(v), min(v), max(v), len(v)) if v else (math.nan, math.nan, math.nan, 0)
 
 
+def plot(groups, references, path: Path) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    colors = {"bem": "C0", "nw": "C1"}
+    for model in sorted({m for m, _ in groups}):
+        tis = sorted(ti for m, ti in groups if m == model)
+        for ti in tis:
+            vals = [r["peak_rpm"] for r in groups[(model, ti)]]
+            ax.plot([ti] * len(vals), vals, "o", color=colors.get(model), alpha=0.5, ms=4)
+        means = [_stats([r["peak_rpm"] for r in groups[(model, ti)]])[0] for ti in tis]
+        ax.plot(tis, means, "-", color=colors.get(model), label=f"{model}: mean over seeds")
+    for ref in references:
+        model, rpm = ref.split("=")
+        ax.axhline(float(rpm), ls="--", color=colors.get(model, "k"), lw=1,
+                   label=f"{model}: stability zero damping {float(rpm):.2f} rpm")
+    ax.set(xlabel="turbulence intensity [%]", ylabel="flutter rotor speed [rpm]",
+           title="Flutter speed vs turbulence (cf. thesis Fig. 6.4)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("sweep_dir", type=Path)
     ap.add_argument("--csv", type=Path)
+    ap.add_argument("--plot", type=Path)
+    ap.add_argument("--reference", action="append", default=[],
+                    help="MODEL=RPM: a zero-damping speed of the stability analysis, drawn dashed")
     a = ap.parse_args()
     rows = case_rows(a.sweep_dir)
     print("| model | TI [%] | seed | status | critical [rpm] | peak [rpm] | at 0.1 m [rpm] | mode, Hz |")
@@ -88,6 +118,8 @@ def main():
         p = _stats([r["peak_rpm"] for r in sub])
         rel = 100.0 * (p[0] / base[model] - 1.0) if model in base else math.nan
         print(f"| {model} | {ti:g} | {p[3]} | {p[0]:.2f} ({p[1]:.2f}-{p[2]:.2f}) | {rel:+.1f} % |")
+    if a.plot:
+        plot(groups, a.reference, a.plot)
     if a.csv:
         with open(a.csv, "w", newline="") as fh:
             w = csv.DictWriter(fh, fieldnames=list(rows[0]))
