@@ -323,6 +323,10 @@ def test_summary_names_the_crossing_and_modes_unstable_below_the_range():
     assert s["critical_rotor_speed_rpm"] == pytest.approx(18.75)
     assert s["critical_mode"] == "BW edge-flap"
     assert "BW edge" in s["message"] and "below the range" in s["message"]
+    an.points[0]["modes"][0].damping_ratio = 0.001  # no mode unstable at the range start
+    s = an.summary()
+    assert s["critical_rotor_speed_rpm"] == pytest.approx(18 + 1 / 3)
+    assert s["critical_mode"] == "BW edge" and s["message"] == ""
 
 
 @pytest.fixture(scope="module")

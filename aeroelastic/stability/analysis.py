@@ -216,7 +216,7 @@ class StabilityAnalysis:
         if below:
             out["message"] = ("negative damping already at the lowest rotor speed: "
                               + ", ".join(below) + "; its zero crossing lies below the range")
-        else:
+        elif not crossings:
             rng = f"{min(out['rpm']):g}-{max(out['rpm']):g} rpm" if out["rpm"] else "(none)"
             out.update({"critical_rotor_speed_rpm": None, "critical_rotor_speed_rad_s": None,
                         "critical_mode": None, "critical_mode_family": None,
