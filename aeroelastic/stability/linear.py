@@ -383,13 +383,7 @@ class Linearizer:
                                    L_Fa, L_aa)
 
         # ---- expand by the circulant structure and assemble in (Y, A) order
-        E = sp.expand
-        Sy = E(S_y, sp.mY, sp.cY, len(sp.Y_blade))
-        SE = E(S_E, sp.mY, sp.cY, nn * 6)
-        LFy = E(L_Fy, nn * 6, 0, len(sp.Y_blade))
-        Lay = E(L_ay, sp.mA, sp.cA, len(sp.Y_blade))
-        LFa = E(L_Fa, nn * 6, 0, len(sp.A_blade))
-        Laa = E(L_aa, sp.mA, sp.cA, len(sp.A_blade))
+        Sy, SE, LFy, Lay, LFa, Laa = _project(sp.expand, sp, nn, S_y, S_E, L_Fy, L_ay, L_Fa, L_aa)
         Mi = np.eye(sp.nY) - SE @ LFy
         Yrows = np.linalg.solve(Mi, np.hstack([Sy, SE @ LFa]))
         Arows = Lay @ Yrows
@@ -403,13 +397,8 @@ class Linearizer:
 
     def _symmetric(self, ch, sp, reference, tic, counts0, S_y, S_E, L_Fy, L_ay, L_Fa, L_aa):
         st, nn = self.step, ch.nn
-        sym = sp.symmetric
-        Sy = sym(S_y, sp.mY, sp.cY, len(sp.Y_blade))
-        SE = sym(S_E, sp.mY, sp.cY, nn * 6)
-        LFy = sym(L_Fy, nn * 6, 0, len(sp.Y_blade))
-        Lay = sym(L_ay, sp.mA, sp.cA, len(sp.Y_blade))
-        LFa = sym(L_Fa, nn * 6, 0, len(sp.A_blade))
-        Laa = sym(L_aa, sp.mA, sp.cA, len(sp.A_blade))
+        Sy, SE, LFy, Lay, LFa, Laa = _project(sp.symmetric, sp, nn, S_y, S_E, L_Fy, L_ay, L_Fa,
+                                              L_aa)
         nY = Sy.shape[0]
         Mi = np.eye(nY) - SE @ LFy
         Yrows = np.linalg.solve(Mi, np.hstack([Sy, SE @ LFa]))
@@ -483,6 +472,14 @@ class Linearizer:
                         L_a[:, i] = ra * dd
                         L_a[pos_in_A[jj], i] += dd
         return L_F, L_a
+
+
+def _project(f, sp, nn, S_y, S_E, L_Fy, L_ay, L_Fa, L_aa):
+    """The six by-parts blocks through ``f`` (``_Spaces.expand``: every blade, or
+    ``_Spaces.symmetric``: the symmetric pattern), each with its row and column spaces."""
+    nYb, nAb = len(sp.Y_blade), len(sp.A_blade)
+    return (f(S_y, sp.mY, sp.cY, nYb), f(S_E, sp.mY, sp.cY, nn * 6), f(L_Fy, nn * 6, 0, nYb),
+            f(L_ay, sp.mA, sp.cA, nYb), f(L_Fa, nn * 6, 0, nAb), f(L_aa, sp.mA, sp.cA, nAb))
 
 
 class _Spaces:
