@@ -17,24 +17,30 @@ SMALL = ["aero.model=bem", "structure.n_elements=6", "aero.n_sections=10"]
 RPM = 18.0
 
 
-@pytest.fixture(scope="module")
-def small():
+def _linearised(overrides, jacobian: str):
+    """A small rotor at its operating point of RPM, linearised by ``jacobian`` of
+    :mod:`aeroelastic.stability.linear` (``coupled_jacobian`` or ``coupled_blocks``)."""
     from threadpoolctl import threadpool_limits
 
-    from aeroelastic.stability.linear import CoupledStep, Linearizer, coupled_jacobian
+    from aeroelastic.stability import linear
     from aeroelastic.stability.modes import eigen_modes
     from aeroelastic.stability.operating_point import find_operating_point
 
-    case = load_case(case_data_dir() / "runaway.toml", SMALL)
+    case = load_case(case_data_dir() / "runaway.toml", overrides)
     with threadpool_limits(limits=1):
-        step = CoupledStep(case, RPM, 1.0)
-        lz = Linearizer(step)
-        op, parts = find_operating_point(step, RPM, linearizer=lz)
-        lin = coupled_jacobian(lz, op.state)
+        step = linear.CoupledStep(case, RPM, 1.0)
+        lz = linear.Linearizer(step)
+        op, _ = find_operating_point(step, RPM, linearizer=lz)
+        lin = getattr(linear, jacobian)(lz, op.state)
         modes, _ = eigen_modes(lin)
-    yield {"case": case, "step": step, "lz": lz, "op": op, "lin": lin, "modes": modes,
-           "parts": lz.jacobian(op.state)}
-    step.close()
+    return {"case": case, "step": step, "lz": lz, "op": op, "lin": lin, "modes": modes}
+
+
+@pytest.fixture(scope="module")
+def small():
+    d = _linearised(SMALL, "coupled_jacobian")
+    yield {**d, "parts": d["lz"].jacobian(d["op"].state)}
+    d["step"].close()
 
 
 def test_matrix_free_modes_equal_the_dense_ones(small):
@@ -331,22 +337,10 @@ def test_summary_names_the_crossing_and_modes_unstable_below_the_range():
 
 @pytest.fixture(scope="module")
 def small_nw():
-    from threadpoolctl import threadpool_limits
-
-    from aeroelastic.stability.linear import CoupledStep, Linearizer, coupled_blocks
-    from aeroelastic.stability.modes import eigen_modes
-    from aeroelastic.stability.operating_point import find_operating_point
-
-    case = load_case(case_data_dir() / "runaway.toml",
-                     ["aero.model=nw", "structure.n_elements=6", "aero.n_sections=10"])
-    with threadpool_limits(limits=1):
-        step = CoupledStep(case, RPM, 1.0)
-        lz = Linearizer(step)
-        op, _ = find_operating_point(step, RPM, linearizer=lz)
-        lin = coupled_blocks(lz, op.state)
-        modes, _ = eigen_modes(lin)
-    yield {"step": step, "op": op, "lin": lin, "modes": modes}
-    step.close()
+    d = _linearised(["aero.model=nw", "structure.n_elements=6", "aero.n_sections=10"],
+                    "coupled_blocks")
+    yield d
+    d["step"].close()
 
 
 def test_nw_least_damped_mode_grows_as_a_time_simulation(small_nw):
