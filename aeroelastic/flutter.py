@@ -104,7 +104,7 @@ class SustainedDropDetector:
         self.onset: Onset | None = None
         self._block, self._sum, self._n = -1, 0.0, 0
         self._peak, self._peak_time = -math.inf, math.nan
-        self._dt, self._t_last = 0.0, math.nan
+        self._t_last = math.nan
 
     def update(self, t: float, omega: float) -> Onset | None:
         if self.onset is not None or t <= self.startup:
@@ -120,8 +120,6 @@ class SustainedDropDetector:
                     self.onset = Onset(index=-1, time=float(self._peak_time),
                                        rotor_speed=float(self._peak))
             self._block, self._sum, self._n = block, 0.0, 0
-        if self._n:
-            self._dt = t - self._t_last
         self._t_last = t
         self._sum += float(omega)
         self._n += 1
@@ -130,11 +128,17 @@ class SustainedDropDetector:
     def final(self) -> Onset | None:
         """The rule applied to the data so far when the run ends early (a blow-up): the open
         block counts if it spans at least half a window."""
-        if self.onset is None and self._n * self._dt >= 0.5 * self.window and \
+        span = self._t_last - (self.startup + self._block * self.window)
+        if self.onset is None and self._n and span >= 0.5 * self.window and \
                 self._sum / self._n < self._peak * (1.0 - self.drop):
             self.onset = Onset(index=-1, time=float(self._peak_time),
                                rotor_speed=float(self._peak))
         return self.onset
+
+    @property
+    def peak(self) -> float:
+        """The highest closed block mean so far (the onset's speed once the rule fired)."""
+        return self._peak
 
     def describe(self) -> str:
         return (f"peak of the {self.window:g} s block means of the rotor speed after the start-up "

@@ -27,6 +27,8 @@ from pathlib import Path
 import h5py
 import numpy as np
 
+from aeroelastic.flutter import SustainedDropDetector
+
 
 def case_rows(sweep_dir: Path) -> list[dict]:
     rows = []
@@ -52,14 +54,13 @@ def case_rows(sweep_dir: Path) -> list[dict]:
 
 
 def peak_block_mean(t, om, startup: float, window: float) -> float:
-    """Highest mean of the rotor speed over consecutive ``window`` s blocks after ``startup``
-    (the blocks of :class:`aeroelastic.flutter.SustainedDropDetector`; the last, open block
-    counts if it spans half a window)."""
-    sel = t > startup
-    block = ((t[sel] - startup) // window).astype(int)
-    sums, counts = np.bincount(block, om[sel]), np.bincount(block)
-    ok = counts >= 0.5 * counts.max()
-    return float(np.max(sums[ok] / counts[ok])) if ok.any() else math.nan
+    """Highest mean of the rotor speed over the ``window`` s blocks after ``startup``: the
+    blocks of the onset rule itself (:class:`aeroelastic.flutter.SustainedDropDetector`, its
+    drop threshold never reached)."""
+    det = SustainedDropDetector(startup, window, drop=1.0)
+    for ti, wi in zip(t, om):
+        det.update(float(ti), float(wi))
+    return det.peak
 
 
 def _stats(vals):
