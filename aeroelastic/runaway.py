@@ -513,7 +513,6 @@ class RunawayRun:
         }
 
 
-
 def find_start_point(case: CaseConfig, hold: str = "wind"):
     """The torque balance of ``wind.start_speed`` (``hold = "wind"``, ``initial_rpm`` the first
     guess) or of ``initial_rpm`` (``hold = "rpm"``, the wind found): the stability analysis'
@@ -545,6 +544,7 @@ def start_at_operating_point(rot: AeroelasticRotor, case: CaseConfig, op=None) -
             "tip_speed_ratio": op.tip_speed_ratio, "tip_flap_m": op.tip_flap,
             "tip_torsion_deg": math.degrees(op.tip_torsion),
             "newton_iterations": op.iterations, "wall_time_s": op.wall_time}
+
 
 def wrap_deg(angle):
     """Angles in degrees wrapped to (-180, 180]."""
