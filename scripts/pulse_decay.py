@@ -55,6 +55,7 @@ def main():
     ap.add_argument("--at-rpm", type=float, help="start settled at the stability analysis' "
                     "operating point of this rotor speed (its wind held)")
     ap.add_argument("--json")
+    ap.add_argument("--npz", help="also save t, the band-passed pattern signal and the rotor speed")
     a = ap.parse_args()
     end = a.start + a.duration + a.delay + a.window
     case_keys = a.set + [
@@ -89,6 +90,8 @@ def main():
     t0 = a.start + a.duration + a.delay
     sel = (t >= t0) & (t <= t0 + a.window)
     fit = damped_fit(t[sel], y[sel], a.mode_frequency)
+    if a.npz:
+        np.savez(a.npz, t=t, y=y, tips=tips, omega=np.array(omega), fit_start=t0)
     w = 2 * np.pi * fit["frequency_hz"]
     fit["damping_ratio"] = -fit["sigma_1_s"] / math.hypot(fit["sigma_1_s"], w)
     fit["log_decrement"] = -2 * np.pi * fit["sigma_1_s"] / w
