@@ -2,7 +2,7 @@
 """Decay of a mode after the disturbance pulse, in a run below the critical speed.
 
     .venv/bin/python scripts/pulse_decay.py CASE.toml --mode-frequency 3.1 [--set KEY=VALUE ...]
-        [--pattern whirl] [--amplitude 2000] [--start 40] [--window 8] [--json out.json]
+        [--pattern whirl] [--amplitude 2000] [--start 40] [--window 8] [--margin 5] [--json out.json]
 
 Runs the coupled rotor at the case's wind (held: ``wind.hold_time`` should cover the run), with
 the ``[simulation.disturbance]`` pulse at ``--start``; then band-passes the flap tip deflections
@@ -49,6 +49,8 @@ def main():
     ap.add_argument("--window", type=float, default=8.0)
     ap.add_argument("--delay", type=float, default=0.5,
                     help="s after the pulse before the fit (let the faster modes die out)")
+    ap.add_argument("--margin", type=float, default=5.0,
+                    help="s simulated after the fit window (keeps the filter's end transient out)")
     ap.add_argument("--band", type=float, default=0.25,
                     help="half width of the band-pass, fraction of the mode frequency")
     ap.add_argument("--set", action="append", default=[])
@@ -57,7 +59,10 @@ def main():
     ap.add_argument("--json")
     ap.add_argument("--npz", help="also save t, the band-passed pattern signal and the rotor speed")
     a = ap.parse_args()
-    end = a.start + a.duration + a.delay + a.window
+    # the run goes on for --margin s after the fit window: the zero-phase band-pass has an end
+    # transient (at 19.2 rpm it pulled a 15 s fit ending 0.5 s before the record's end from
+    # sigma 0.059 to 0.022 1/s)
+    end = a.start + a.duration + a.delay + a.window + a.margin
     case_keys = a.set + [
         f"simulation.disturbance.amplitude={a.amplitude}", f"simulation.disturbance.pattern={a.pattern}",
         f"simulation.disturbance.start_time={a.start}", f"simulation.disturbance.duration={a.duration}",
