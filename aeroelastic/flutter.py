@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import minimize_scalar
+from scipy.signal import butter, sosfiltfilt
 
 
 @dataclass(frozen=True)
@@ -260,6 +261,7 @@ class GrowthFit:
     t_range: tuple
     amplitude_range: tuple
     r_squared: float
+    band_hz: tuple | None = None  # band-pass applied before the envelope
 
 
 def envelope(time: np.ndarray, signals: np.ndarray, window: float = 0.5,
@@ -283,27 +285,49 @@ def envelope(time: np.ndarray, signals: np.ndarray, window: float = 0.5,
 
 
 def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1e-11,
-                       hi: float = 1e-3, min_windows: int = 6) -> GrowthFit | None:
+                       hi: float = 1e-3, min_windows: int = 6, mode_frequency: float | None = None,
+                       band: float = 0.2, floor_factor: float = 300.0) -> GrowthFit | None:
     """Rotor speed of zero damping from the growing vibration of a runaway (issue 10 item 6).
 
-    In its linear range (amplitudes between ``lo`` and ``hi`` [m], after ``startup``) the
-    vibration grows as ``d ln A / dt = sigma(Omega(t))`` with ``sigma = k (Omega - Omega_0)``
-    near the critical speed, so ``ln A = c + k (int Omega dt - Omega_0 t)``: linear least
-    squares in ``(c, k, k Omega_0)``. None if the range holds fewer than ``min_windows``
-    windows of 0.5 s or the vibration does not grow (3 e-foldings). The windows bias the result
-    by ~0.2 % (an exponential's rms over 0.5 s; measured on a synthetic case)."""
+    In its linear range the vibration grows as ``d ln A / dt = sigma(Omega(t))`` with
+    ``sigma = k (Omega - Omega_0)`` near the critical speed, so ``ln A = c + k (int Omega dt -
+    Omega_0 t)``: linear least squares in ``(c, k, k Omega_0)`` over 0.5 s windows.
+
+    ``mode_frequency`` [Hz, the frame of ``signals``]: the signals are first band-passed to
+    ``(1 +- band) mode_frequency`` (4th-order Butterworth, zero phase), so that other modes
+    (a start-up transient, the nearly undamped edgewise whirl, tower sway) do not hide the start
+    of the growing one. Fit range: the windows leading into the first one at or above ``hi``
+    [m], back to where the amplitude falls below ``floor_factor`` times its floor after
+    ``startup`` (the minimum of its 5.5 s running median: the noise floor, or the turn from a
+    decaying transient to the growth), and never below ``lo``. None if that range holds fewer than ``min_windows`` windows or less than
+    3 e-foldings of growth. The windows bias the result by ~0.2 % (an exponential's rms over
+    0.5 s; measured on a synthetic case)."""
     t = np.asarray(time, float)
     om = np.asarray(rotor_speed, float)
-    tc, amp = envelope(t, signals)
+    y = np.asarray(signals, float).reshape(t.size, -1)
+    band_hz = None
+    if mode_frequency is not None and t.size > 100:
+        fs = 1.0 / float(np.median(np.diff(t)))
+        edges = (1.0 - band) * mode_frequency, min((1.0 + band) * mode_frequency, 0.45 * fs)
+        if edges[0] < edges[1]:
+            y = sosfiltfilt(butter(4, edges, btype="band", fs=fs, output="sos"), y, axis=0)
+            band_hz = (float(edges[0]), float(edges[1]))
+    tc, amp = envelope(t, y)
     integral = np.concatenate([[0.0], np.cumsum(0.5 * (om[1:] + om[:-1]) * np.diff(t))])
     ic = np.interp(tc, t, integral)
-    sel = (tc > startup) & (amp > lo) & (amp < hi)
-    if np.count_nonzero(sel) < min_windows:
+    after = np.flatnonzero(tc > startup)
+    if after.size < min_windows:
         return None
-    # the first contiguous stretch in range (later stretches are after the nonlinear growth)
-    idx = np.flatnonzero(sel)
-    breaks = np.flatnonzero(np.diff(idx) > 1)
-    idx = idx[:breaks[0] + 1] if breaks.size else idx
+    above = after[amp[after] >= hi]
+    end = int(above[0]) if above.size else int(after[-1]) + 1  # first window at hi (excluded)
+    if end <= after[0]:
+        return None
+    floor = _floor(amp[after[0]:end])
+    low = max(lo, floor_factor * floor)
+    start = end
+    while start - 1 >= after[0] and amp[start - 1] > low:
+        start -= 1
+    idx = np.arange(start, end)
     if idx.size < min_windows or amp[idx[-1]] < np.e ** 3 * amp[idx].min():
         return None  # no growth of at least 3 e-foldings in the linear range
     y = np.log(amp[idx])
@@ -316,7 +340,15 @@ def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1
     r2 = 1.0 - float(np.sum(res ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-300))
     return GrowthFit(zero_damping_speed=float(-coef[2] / k), slope=k, n_windows=int(idx.size),
                      t_range=(float(tc[idx[0]]), float(tc[idx[-1]])),
-                     amplitude_range=(float(amp[idx[0]]), float(amp[idx[-1]])), r_squared=r2)
+                     amplitude_range=(float(amp[idx[0]]), float(amp[idx[-1]])), r_squared=r2,
+                     band_hz=band_hz)
+
+
+def _floor(amp: np.ndarray, n: int = 11) -> float:
+    """Minimum of the running median of ``amp`` over ``n`` windows (noise dips ignored)."""
+    if amp.size < n:
+        return float(amp.min())
+    return float(np.median(np.lib.stride_tricks.sliding_window_view(amp, n), axis=1).min())
 
 
 def pattern_label(shares: dict, threshold: float = 0.7) -> str:

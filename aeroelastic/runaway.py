@@ -449,7 +449,8 @@ class RunawayRun:
         return f"{line}; {self.message}" if self.message else line
 
     def growth_fit(self):
-        """Zero-damping rotor speed from the log envelope of the tip flap vibration."""
+        """Zero-damping rotor speed from the log envelope of the tip flap vibration, band-passed
+        around the extracted mode's frequency (blade frame) when there is one."""
         import h5py
 
         try:
@@ -460,7 +461,8 @@ class RunawayRun:
             return None
         if t.size < 100:
             return None
-        return zero_damping_speed(t, om, flap, self.detector.startup)
+        freq = self.mode["frequency_hz"] if self.mode else None
+        return zero_damping_speed(t, om, flap, self.detector.startup, mode_frequency=freq)
 
     def summary(self) -> dict:
         rs = self.run_state
@@ -476,8 +478,11 @@ class RunawayRun:
             "growth_fit": ({"windows": growth.n_windows, "time_s": list(growth.t_range),
                             "amplitude_m": list(growth.amplitude_range),
                             "r_squared": growth.r_squared,
+                            "band_hz": list(growth.band_hz) if growth.band_hz else None,
                             "rule": "ln A = c + k (int Omega dt - Omega_0 t) over 0.5 s windows "
-                                    "with 1e-11 m < A < 1e-3 m after the start-up window"}
+                                    "of the tip flap vibration (band-passed around the mode's "
+                                    "frequency), from 300x its noise floor after the start-up window "
+                                    "up to 1e-3 m"}
                            if growth else None),
             "start": self.case.simulation.start,
             "start_operating_point": self.operating_point,

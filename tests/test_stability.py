@@ -311,6 +311,31 @@ def test_zero_damping_speed_from_a_synthetic_growing_vibration():
     assert zero_damping_speed(t, omega, decaying, startup=10.0) is None
 
 
+def test_zero_damping_speed_band_passes_around_the_mode():
+    """A slowly decaying vibration of another mode (1e-4 m at 1.1 Hz, like the nearly undamped
+    edgewise whirl after a start) and a noise floor hide the growing 5.1 Hz mode's start: the
+    unfiltered fit misses Omega_0, the one band-passed around the mode finds it within 0.5 %."""
+    from aeroelastic.flutter import zero_damping_speed
+
+    dt = 0.01
+    t = np.arange(0.0, 160.0, dt)
+    omega = 1.7 + 0.003 * t
+    k, om0 = 3.3, 1.88
+    integral = np.cumsum(k * (omega - om0)) * dt
+    grow = np.minimum(1e-12 * np.exp(integral - integral.min()), 0.1)
+    phases = np.array([0.0, 2.0944, 4.1888])
+    rng = np.random.default_rng(1)
+    flap = (2.0 + grow[:, None] * np.cos(2 * np.pi * 5.1 * t[:, None] + phases)
+            + 1e-4 * np.exp(-0.02 * t[:, None]) * np.cos(2 * np.pi * 1.1 * t[:, None] + phases)
+            + 1e-11 * rng.standard_normal((t.size, 3)))
+    plain = zero_damping_speed(t, omega, flap, startup=10.0)
+    assert plain is None or abs(plain.zero_damping_speed / om0 - 1.0) > 0.01
+    fit = zero_damping_speed(t, omega, flap, startup=10.0, mode_frequency=5.1)
+    assert fit is not None and fit.band_hz == pytest.approx((4.08, 6.12))
+    assert fit.zero_damping_speed == pytest.approx(om0, rel=5e-3)
+    assert fit.amplitude_range[0] > 1e-10  # far above the in-band noise (~3e-12 m)
+
+
 def test_summary_names_the_crossing_and_modes_unstable_below_the_range():
     from types import SimpleNamespace as NS
 
