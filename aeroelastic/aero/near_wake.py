@@ -400,24 +400,30 @@ def _step_kernel(xy, dbeta, tan_phi, neg_inv_phi, neg_d, convection, f, integrat
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _trailed_kernel(gamma):
-    """``dGamma[nb, nv]``: ``Gamma_{v-1} - Gamma_v`` (zero circulation outside the blade)."""
+def _trailed_into(gamma, dg):
+    """``dg[nb, nv] = Gamma_{v-1} - Gamma_v`` (zero circulation outside the blade)."""
     nb, ns = gamma.shape
-    dg = np.empty((nb, ns + 1))
     for b in range(nb):
         prev = 0.0
         for v in range(ns):
             dg[b, v] = prev - gamma[b, v]
             prev = gamma[b, v]
         dg[b, ns] = prev
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _trailed_kernel(gamma):
+    """``dGamma[nb, nv]``: ``Gamma_{v-1} - Gamma_v`` (zero circulation outside the blade)."""
+    dg = np.empty((gamma.shape[0], gamma.shape[1] + 1))
+    _trailed_into(gamma, dg)
     return dg
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _induce_kernel(k2, w_old, dgamma):
-    """Induction ``[2, nb, ns]``: ``w_old`` plus the new elements of strengths ``dgamma[nb, nv]``."""
+def _induce_kernel(k2, w_old, dgamma, w):
+    """Induction ``w[2, nb, ns]`` (filled): ``w_old`` plus the new elements of strengths
+    ``dgamma[nb, nv]``."""
     _, nb, ns, nv = k2.shape
-    w = np.empty((2, nb, ns))
     for b in range(nb):
         for s in range(ns):
             a0 = 0.0
@@ -427,7 +433,6 @@ def _induce_kernel(k2, w_old, dgamma):
                 a1 += k2[1, b, s, v] * dgamma[b, v]
             w[0, b, s] = w_old[0, b, s] + a0
             w[1, b, s] = w_old[1, b, s] + a1
-    return w
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
@@ -446,10 +451,10 @@ def _commit_kernel(decayed, k, tan_phi, dgamma):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _relax_kernel(w, new, gain):
-    """``(max |new - w|, w + (new - w) gain)``, gain per section ``[ns]`` (eq. 3.26's
-    relaxation ``w_i = r w_{i-1} + (1 - r) w_new``); NaN propagates into the maximum."""
+    """``max |new - w|``, and ``w <- w + (new - w) gain`` in place, gain per section ``[ns]``
+    (eq. 3.26's relaxation ``w_i = r w_{i-1} + (1 - r) w_new``); NaN propagates into the
+    maximum."""
     c_n, nb, ns = w.shape
-    out = np.empty_like(w)
     biggest = 0.0
     for c in range(c_n):
         for b in range(nb):
@@ -458,8 +463,62 @@ def _relax_kernel(w, new, gain):
                 a = abs(d)
                 if a > biggest or a != a:
                     biggest = a
-                out[c, b, s] = w[c, b, s] + d * gain[s]
-    return biggest, out
+                w[c, b, s] = w[c, b, s] + d * gain[s]
+    return biggest
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _geometry_kernel(xy, dbeta, tan_phi, geometry, buffers):
+    """Everything of one step that depends on the wake geometry ``dbeta``, ``tan_phi[nb, nv]``
+    only (see :class:`NearWakeBuffers`): convection factor (if on), decayed old states and
+    their induction, new-element coefficients."""
+    (convection, rc_after_convection, integrated, neg_inv_phi, neg_d, neg_b1, neg_b2, a2,
+     conv_offset, neg_half_pi_over_phi_geo, inv_root_correction, trail_r, inv_4pi_h, h2,
+     amp) = geometry
+    decayed, k, k2, w_old, tan, dg, f, work = buffers
+    if convection:
+        _convection_kernel(f, tan_phi, neg_b1, neg_b2, a2, conv_offset, rc_after_convection,
+                           neg_half_pi_over_phi_geo, inv_root_correction, work)
+    _step_kernel(xy, dbeta, tan_phi, neg_inv_phi, neg_d, convection, f, integrated, trail_r,
+                 inv_4pi_h, h2, amp, decayed, k, k2, w_old, work)
+    tan[:] = tan_phi
+
+
+#: Status of :func:`advance_kernel`: iterate on, converged, stopped at ``max_iterations``.
+ITERATING, CONVERGED, STOPPED = 0, 1, 2
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def advance_kernel(iteration, gamma, dbeta, tan_phi, xy, geometry, solver, buffers, w, new):
+    """One pass of the iteration of circulation and induction (3.4.1) after the circulation
+    evaluation number ``iteration`` (0 first) for the trial induction ``w[2, nb, ns]``: wake
+    geometry (at the first evaluation, or at each if ``wake_geometry_per_iteration``), the
+    induction ``new[2, nb, ns]`` of the trailed strengths of ``gamma[nb, ns]``, relaxation
+    ``w <- r w + (1 - r) new`` (in place) and the convergence rule ``max |new - w| < tol``.
+    Returns ITERATING (evaluate the circulation at ``w`` again), CONVERGED or STOPPED. The one
+    implementation of the iteration: :meth:`NearWake.solve` and compiled drivers (the rotor
+    model's) alternate a circulation evaluation and this call."""
+    iterate, per_iteration, tolerance, max_iterations, gain = solver
+    if iteration == 0 or per_iteration:
+        _geometry_kernel(xy, dbeta, tan_phi, geometry, buffers)
+    k2, w_old, dg = buffers[2], buffers[3], buffers[5]
+    _trailed_into(gamma, dg)
+    _induce_kernel(k2, w_old, dg, new)
+    if not iterate:  # one explicit pass
+        return CONVERGED
+    if _relax_kernel(w, new, gain) < tolerance:
+        return CONVERGED
+    if iteration + 1 >= max_iterations:
+        return STOPPED
+    return ITERATING
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def commit_kernel(buffers):
+    """The new state in ``buffers``' decayed states: add the elements trailed with the strengths
+    of the last :func:`advance_kernel` call."""
+    decayed, k, _, _, tan, dg, _, _ = buffers
+    _commit_kernel(decayed, k, tan, dg)
 
 
 # -- options, state, solution ------------------------------------------------------------------
@@ -563,28 +622,6 @@ class NearWakeSolution:
     relaxation: float
 
 
-class _StepKernel:
-    """Everything of one time step that depends on the wake geometry (dbeta, tan phi) only:
-    decayed old states ``decayed[2, T, nb, ns, nv]`` and their induction ``w_old[2, nb, ns]``,
-    new-element coefficients ``k[T, nb, ns, nv]`` and ``k2[2, nb, ns, nv]`` (summed over terms,
-    the tangential one times tan phi of the vortex), ``tan[nb, nv]``."""
-
-    __slots__ = ("decayed", "k", "k2", "tan", "w_old")
-
-    def induce(self, gamma: np.ndarray) -> np.ndarray:
-        """Induction ``[2, nb, ns]`` (axial, tangential) for bound circulation ``gamma[nb, ns]``."""
-        return _induce_kernel(self.k2, self.w_old, _trailed_kernel(gamma))
-
-    def commit(self, dgamma: np.ndarray) -> NearWakeState:
-        """New state for trailed strengths ``dgamma[nb, nv]`` (consumes the kernel)."""
-        xy = self.decayed
-        if xy is None:
-            raise RuntimeError("_StepKernel.commit called twice")
-        self.decayed = None
-        _commit_kernel(xy, self.k, self.tan, dgamma)
-        return NearWakeState(xy)
-
-
 # -- the model ---------------------------------------------------------------------------------
 class NearWake:
     """Near wake trailed-vorticity model for ``n_blades`` identical blades (shapes in module doc).
@@ -662,13 +699,20 @@ class NearWake:
         self._inv_4pi_h = 1.0 / (4.0 * np.pi * self.h)
         self._h2 = self.h * self.h
         self._amp = np.array([a for a, _ in self.terms] + [0.0])  # [T + 1]
-        self._no_convection = np.ones((1, 1, 1))  # placeholder f of the kernel
-        self._scratch = np.empty(0)
+        # constants of _geometry_kernel, and its work arrays per blade count (buffers())
+        self.kernel_constants = (
+            bool(options.convection_correction), bool(self._rc_after_convection),
+            options.trailing_functions == "integrated", self._neg_inv_phi, self._neg_d,
+            self._neg_b1, self._neg_b2, self._a2, self._conv_offset,
+            self._neg_half_pi_over_phi_geo, self._inv_root_correction, self.trail_r,
+            self._inv_4pi_h, self._h2, self._amp)
+        self._scratch = {}
         # linear interpolation calc points -> trailing points (ends extrapolated)
         self._to_trail = self._interpolation_matrix(calc_r, trail_r)
         self.relaxation_estimate: float | None = None
         self._checked_relaxation = None  # the last relaxation argument found valid
         self._gain = np.ones(ns)
+        self._relaxation_used = 0.0
 
     # -- small helpers -------------------------------------------------------------------
     @staticmethod
@@ -765,34 +809,69 @@ class NearWake:
         f = np.empty((nb, self.ns, self.nv))
         _convection_kernel(f, tan_phi, self._neg_b1, self._neg_b2, self._a2, self._conv_offset,
                            self._rc_after_convection, self._neg_half_pi_over_phi_geo,
-                           self._inv_root_correction, self._work(4 * f.size))
+                           self._inv_root_correction, np.empty(4 * f.size))
         return f
 
-    def _work(self, size: int) -> np.ndarray:
-        """Scratch buffer of the kernels (kept: one allocation per model)."""
-        if self._scratch.size < size:
-            self._scratch = np.empty(size)
-        return self._scratch
+    # -- the compiled pieces of a step ---------------------------------------------------
+    def buffers(self, state: NearWakeState) -> tuple:
+        """Work arrays of one step from ``state`` for the kernels (:func:`advance_kernel`):
+        ``(decayed[2, T, nb, ns, nv], k[T, nb, ns, nv], k2[2, nb, ns, nv], w_old[2, nb, ns],
+        tan_phi[nb, nv], dgamma[nb, nv], f[nb, ns, nv], work)``: the decayed old states (new,
+        they become the next state), the new-element coefficients (summed over terms in
+        ``k2``, the tangential ones times tan phi), the induction of the decayed states, the
+        wake geometry's tan phi, the last trailed strengths, the convection factor, scratch.
+        All but ``decayed`` are kept by the model (one allocation per blade count)."""
+        nb = state.xy.shape[2]
+        scratch = self._scratch.get(nb)
+        if scratch is None:
+            n_terms, ns, nv = self.n_terms, self.ns, self.nv
+            scratch = (np.empty((n_terms, nb, ns, nv)), np.empty((2, nb, ns, nv)),
+                       np.empty((2, nb, ns)), np.empty((nb, nv)), np.empty((nb, nv)),
+                       np.empty((nb, ns, nv)), np.empty(4 * nb * ns * nv))
+            self._scratch[nb] = scratch
+        return (np.empty(state.xy.shape),) + scratch
 
-    # -- one step of the trailing algorithm ----------------------------------------------
-    def _kernel(self, state: NearWakeState, dbeta: np.ndarray, tan_phi: np.ndarray) -> _StepKernel:
-        kern = _StepKernel()
-        nb = dbeta.shape[0]
-        tan_phi = np.ascontiguousarray(tan_phi)
-        dbeta = np.ascontiguousarray(dbeta)
-        f = self._convection(tan_phi)
-        n_terms, ns, nv = self.n_terms, self.ns, self.nv
-        kern.decayed = np.empty((2, n_terms, nb, ns, nv))
-        kern.k = np.empty((n_terms, nb, ns, nv))
-        kern.k2 = np.empty((2, nb, ns, nv))
-        kern.w_old = np.empty((2, nb, ns))
-        kern.tan = tan_phi
-        _step_kernel(state.xy, dbeta, tan_phi, self._neg_inv_phi, self._neg_d,
-                     f is not None, self._no_convection if f is None else f,
-                     self.options.trailing_functions == "integrated", self.trail_r,
-                     self._inv_4pi_h, self._h2, self._amp, kern.decayed, kern.k, kern.k2,
-                     kern.w_old, self._work(2 * nb * ns * nv))
-        return kern
+    def solver(self, relaxation=None) -> tuple:
+        """``(iterate, per_iteration, tolerance, max_iterations, gain[ns])`` of
+        :func:`advance_kernel`, ``gain = 1 - r``. Relaxation factor ``r``: the argument, else
+        ``options.relaxation``, else the last :meth:`estimate_relaxation` result (needed only
+        when iterating; ``NearWakeInputError`` if none is available)."""
+        opts = self.options
+        if opts.iterate:
+            r = relaxation if relaxation is not None else opts.relaxation
+            if r is None:
+                r = self.relaxation_estimate
+            if r is None:
+                raise NearWakeInputError(
+                    "NearWake.solve: no relaxation factor; pass relaxation=, set NearWakeOptions.relaxation "
+                    "or call estimate_relaxation() first"
+                )
+            if r is not self._checked_relaxation:  # a rotor model passes the same array each step
+                r_arr = np.asarray(r, dtype=float)
+                if r_arr.ndim > 1 or r_arr.size not in (1, self.ns) or not np.all((r_arr >= 0.0) & (r_arr < 1.0)):
+                    raise NearWakeInputError(
+                        f"NearWake.solve: relaxation must be a number or [ns] array in [0, 1), got {r}"
+                    )
+                self._checked_relaxation = r
+                self._gain = np.ascontiguousarray(np.broadcast_to(1.0 - r_arr, (self.ns,)))
+                self._relaxation_used = float(np.max(r_arr))
+        return (opts.iterate, opts.wake_geometry_per_iteration, float(opts.tolerance),
+                int(opts.max_iterations), self._gain)
+
+    def solution(self, buffers: tuple, gamma: np.ndarray, new: np.ndarray, iterations: int,
+                 status: int) -> NearWakeSolution:
+        """The :class:`NearWakeSolution` of a finished iteration (:func:`commit_kernel` done):
+        induction ``new[2, nb, ns]`` of the last circulation ``gamma``."""
+        relaxation = self._relaxation_used if self.options.iterate else 0.0
+        return NearWakeSolution(new[0], new[1], gamma, NearWakeState(buffers[0]), iterations,
+                                status == CONVERGED, relaxation)
+
+    def _geometry(self, state: NearWakeState, dbeta, tan_phi) -> tuple:
+        """:meth:`buffers` filled with the geometry part of one step (:func:`_geometry_kernel`)."""
+        buffers = self.buffers(state)
+        _geometry_kernel(state.xy, np.ascontiguousarray(dbeta), np.ascontiguousarray(tan_phi),
+                         self.kernel_constants, buffers)
+        return buffers
 
     def induction(self, state: NearWakeState, dgamma, dbeta, tan_phi):
         """One step of the trailing algorithm (3.15 or 2.27), not committed.
@@ -803,9 +882,12 @@ class NearWake:
         """
         self._check_state(state)
         dgamma, dbeta, tan_phi = (np.ascontiguousarray(x) for x in self._inputs(dgamma, dbeta, tan_phi))
-        kern = self._kernel(state, dbeta, tan_phi)
-        w = _induce_kernel(kern.k2, kern.w_old, dgamma)
-        return w[0], w[1], kern.commit(dgamma)
+        buffers = self._geometry(state, dbeta, tan_phi)
+        decayed, k, k2, w_old, tan = buffers[:5]
+        w = np.empty((2,) + w_old.shape[1:])
+        _induce_kernel(k2, w_old, dgamma, w)
+        _commit_kernel(decayed, k, tan, dgamma)
+        return w[0], w[1], NearWakeState(decayed)
 
     # -- iteration of circulation and induction (3.4.1) ----------------------------------
     def solve(self, state: NearWakeState, circulation_fn: Callable, w_start, dt: float,
@@ -823,56 +905,24 @@ class NearWake:
         Relaxation factor: ``relaxation`` argument, else ``options.relaxation``, else the last
         :meth:`estimate_relaxation` result; ``NearWakeInputError`` if none is available.
         ``dt`` is not used by the trailing algorithm itself (it enters through ``dbeta``).
+        The iteration itself is :func:`advance_kernel` (compiled drivers call it likewise).
         """
-        opts = self.options
         self._check_state(state)
+        solver = self.solver(relaxation)
+        buffers = self.buffers(state)
         w = np.stack([np.asarray(w_start[0], dtype=float), np.asarray(w_start[1], dtype=float)])
-        gamma, dbeta, tan_phi = circulation_fn(w[0], w[1])
-        gamma = self._gamma(gamma)
-        dbeta, tan_phi = self._geometry_inputs(dbeta, tan_phi)
-        kern = self._kernel(state, dbeta, tan_phi)
-        new = kern.induce(gamma)
-        if not opts.iterate:
-            return NearWakeSolution(new[0], new[1], gamma, kern.commit(_trailed_kernel(gamma)),
-                                    1, True, 0.0)
-        r = relaxation if relaxation is not None else opts.relaxation
-        if r is None:
-            r = self.relaxation_estimate
-        if r is None:
-            raise NearWakeInputError(
-                "NearWake.solve: no relaxation factor; pass relaxation=, set NearWakeOptions.relaxation "
-                "or call estimate_relaxation() first"
-            )
-        r_arr = np.asarray(r, dtype=float)
-        if r is not self._checked_relaxation:  # a rotor model passes the same array each step
-            if r_arr.ndim > 1 or r_arr.size not in (1, self.ns) or not np.all((r_arr >= 0.0) & (r_arr < 1.0)):
-                raise NearWakeInputError(
-                    f"NearWake.solve: relaxation must be a number or [ns] array in [0, 1), got {r}"
-                )
-            self._checked_relaxation = r
-            self._gain = np.ascontiguousarray(np.broadcast_to(1.0 - r_arr, (self.ns,)))
-        tol = opts.tolerance
-        gain = self._gain  # 1 - r per section
-        per_iteration = opts.wake_geometry_per_iteration
-        converged = False
-        iterations = 1
-        while True:
-            biggest, w_next = _relax_kernel(w, new, gain)  # w_i = r w_{i-1} + (1 - r) w_new
-            if biggest < tol:
-                converged = True
-                break
-            if iterations >= opts.max_iterations:
-                break
-            w = w_next
-            gamma, dbeta_i, tan_i = circulation_fn(w[0], w[1])
-            gamma = self._gamma(gamma)
-            if per_iteration:
-                dbeta_i, tan_i = self._geometry_inputs(dbeta_i, tan_i)
-                kern = self._kernel(state, dbeta_i, tan_i)
-            new = kern.induce(gamma)
+        new = np.empty_like(w)
+        iterations, status = 0, ITERATING
+        while status == ITERATING:
+            gamma, dbeta, tan_phi = circulation_fn(w[0].copy(), w[1].copy())
+            gamma = np.ascontiguousarray(self._gamma(gamma))
+            dbeta, tan_phi = self._geometry_inputs(dbeta, tan_phi)
+            status = advance_kernel(iterations, gamma, np.ascontiguousarray(dbeta),
+                                    np.ascontiguousarray(tan_phi), state.xy,
+                                    self.kernel_constants, solver, buffers, w, new)
             iterations += 1
-        return NearWakeSolution(new[0], new[1], gamma, kern.commit(_trailed_kernel(gamma)),
-                                iterations, converged, float(np.max(r_arr)))
+        commit_kernel(buffers)
+        return self.solution(buffers, gamma, new, iterations, status)
 
     # -- relaxation factor (3.26-3.27, paper III 5.2) ------------------------------------
     def single_vortex_coefficients(self, dbeta) -> np.ndarray:
@@ -881,8 +931,7 @@ class NearWake:
         for the integrated functions, the straight element of 2.27-2.28 for Beddoes')."""
         db = np.full((1, self.nv), float(dbeta))
         zero = NearWakeState(np.zeros((2, self.n_terms, 1, self.ns, self.nv)))
-        kern = self._kernel(zero, db, np.zeros((1, self.nv)))
-        return kern.k2[0, 0]
+        return self._geometry(zero, db, np.zeros((1, self.nv)))[2][0, 0].copy()
 
     def relaxation_gradient(self, chord, calc_r, omega: float, v_inf: float, dt: float,
                             half_step_ratio=1.0, aoa=None, lift_slope: float = 2.0 * np.pi,

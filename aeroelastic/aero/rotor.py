@@ -36,7 +36,14 @@ from aeroelastic.aero.kinematics import (
     triangle_kernel,
     velocity_triangle,
 )
-from aeroelastic.aero.near_wake import NearWake, NearWakeOptions
+from aeroelastic.aero.near_wake import (
+    ITERATING,
+    NearWake,
+    NearWakeOptions,
+    NearWakeState,
+    advance_kernel,
+    commit_kernel,
+)
 from aeroelastic.aero.polars import lookup_kernel
 from aeroelastic.aero.unsteady_airfoil import UnsteadyAirfoil, UnsteadyAirfoilOptions
 
@@ -106,6 +113,10 @@ class RotorAero:
         # below and above each trailing point [nv]
         self._trail_below, self._trail_weights = _interpolation_weights(blade.span_calc, blade.span_trail)
         self._fw_cache = None
+        # work arrays of the near-wake iteration: gamma_dyn, dbeta, tan phi, velocity triangle
+        nv = blade.radius_trail.size
+        self._iteration_buffers = (np.empty(self.shape), np.empty((self.n_blades, nv)),
+                                   np.empty((self.n_blades, nv)), np.empty((7,) + self.shape))
         # weights of eq. 3.5: sectional thrust force (dT dr) or thrust per metre (dT)
         self._coupling_weight_width = (
             blade.section_width if self.options.far_wake.coupling_factor_weights == "section_force"
@@ -151,35 +162,27 @@ class RotorAero:
         else:
             relaxation, reference = self._relaxation(state, kin, basis, v_inf, dt)
 
-            last = {}
             circ = state.circulation
-            circ_x = circ.x.reshape(-1, 3)
-            lut, offset, alpha_step, n_cells = self.blade.polars.table
-            chord, two_over_chord = self.blade.chord, self.circulation._two_over_chord
-            below, weights, r_trail = self._trail_below, self._trail_weights, self.blade.radius_trail
-
-            def circulation_fn(w_axial, w_tangential):
-                packed = np.empty((7,) + self.shape)
-                gamma_dyn, dbeta, tan_phi, gamma_qs_i = _iteration_kernel(
-                    basis.packed, u_ax, u_t, w_axial, w_tangential, lut, offset, alpha_step, n_cells,
-                    chord, circ_x, circ.gamma_qs, two_over_chord, dt, below, weights, r_trail, packed)
-                last["gamma_qs"], last["v_rel"] = gamma_qs_i, packed[2]
-                return gamma_dyn, dbeta, tan_phi
-
-            w_start = (state.w_near_axial, state.w_near_tangential)
-            sol = self.near_wake.solve(
-                state.near_wake, circulation_fn, w_start, dt, relaxation=relaxation,
-            )
-            w_ax, w_t, nw_state, iterations = (
-                sol.w_axial, sol.w_tangential, sol.state, sol.iterations
-            )
+            nw, nw_state = self.near_wake, state.near_wake
+            buffers = nw.buffers(nw_state)
+            w = np.stack((state.w_near_axial, state.w_near_tangential))
+            new = np.empty_like(w)
+            gamma_qs_last = np.empty(self.shape)
+            gamma_dyn, dbeta, tan_phi, tri_iter = self._iteration_buffers
+            iterations, status = _near_wake_kernel(
+                basis.packed, u_ax, u_t, w, self.blade.polars.table, self.blade.chord,
+                circ.x.reshape(-1, 3), circ.gamma_qs, self.circulation._two_over_chord, dt,
+                self._trail_below, self._trail_weights, self.blade.radius_trail, nw_state.xy,
+                nw.kernel_constants, nw.solver(relaxation), buffers, new, tri_iter, gamma_dyn,
+                dbeta, tan_phi, gamma_qs_last)
+            w_ax, w_t, nw_state = new[0], new[1], NearWakeState(buffers[0])
 
         tri = triangle_from_basis(basis, u_ax + w_ax, u_t + w_t)
         cl_qs, cd_qs, _ = self.blade.polars.coefficients(tri.alpha)
         if self.near_wake is None:
             gamma_qs, v_circ = 0.5 * tri.v_rel * self.blade.chord * cl_qs, tri.v_rel  # eq. 3.8
         else:  # the circulation that was trailed (last evaluation of the iteration)
-            gamma_qs, v_circ = last["gamma_qs"], last["v_rel"]
+            gamma_qs, v_circ = gamma_qs_last, tri_iter[2]
         gamma, circ_state = self.circulation.step(state.circulation, gamma_qs, v_circ, dt)
         air, air_state = self.airfoil.step(state.airfoil, tri.alpha, tri.v_rel, dt,
                                            pitch_rate=kin.pitch_rate)
@@ -328,36 +331,53 @@ def _interpolation_weights(x_from: np.ndarray, x_to: np.ndarray):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _iteration_kernel(basis, u_ax, u_t, w_ax, w_t, lut, angle_offset, alpha_step, n_cells, chord,
-                      circ_x, circ_gamma_qs, two_over_chord, dt, below, weights, r_trail, tri):
-    """One evaluation of the near-wake iteration (the ``circulation_fn`` of
-    :meth:`NearWake.solve`) for the trial near-wake induction ``w_ax, w_t``: velocity triangle
-    ``tri[7, nb, ns]`` (filled), quasi-steady circulation by Joukowski (eq. 3.8), the mid-step
-    dynamic circulation (3.4.1) and the trailing geometry at the trailing points: angle swept
-    in the step ``dbeta = (v_ip / r) dt`` (paper II end of section 3) and ``tan phi = v_oop /
-    v_ip`` (helix angle = inflow angle). Returns ``(gamma_dyn, dbeta, tan_phi, gamma_qs)``."""
+def _iteration_kernel(basis, u_ax, u_t, w, lut, angle_offset, alpha_step, n_cells, chord, circ_x,
+                      circ_gamma_qs, two_over_chord, dt, below, weights, r_trail, tri, gamma_dyn,
+                      dbeta, tan_phi, gamma_qs):
+    """One circulation evaluation of the near-wake iteration for the trial near-wake induction
+    ``w[2, nb, ns]`` (axial, tangential), all outputs filled: velocity triangle ``tri[7, nb,
+    ns]``, quasi-steady circulation by Joukowski ``gamma_qs`` (eq. 3.8), the mid-step dynamic
+    circulation ``gamma_dyn`` (3.4.1) and the trailing geometry at the trailing points: angle
+    swept in the step ``dbeta = (v_ip / r) dt`` (paper II end of section 3) and ``tan_phi =
+    v_oop / v_ip`` (helix angle = inflow angle)."""
     nb, ns = u_ax.shape
     nv = r_trail.size
-    triangle_kernel(basis, u_ax + w_ax, u_t + w_t, tri)
+    triangle_kernel(basis, u_ax + w[0], u_t + w[1], tri)
     cl = np.empty((1, nb, ns))
     lookup_kernel(lut, 0, 1, tri[3], angle_offset, alpha_step, n_cells, cl)
-    gamma_qs = np.empty((nb, ns))
     for b in range(nb):
         for s in range(ns):
             gamma_qs[b, s] = 0.5 * tri[2, b, s] * chord[s] * cl[0, b, s]
-    gamma_dyn = np.empty((nb, ns))
     mid_step_kernel(circ_x, circ_gamma_qs, gamma_qs, tri[2], two_over_chord, dt, gamma_dyn)
-    dbeta = np.empty((nb, nv))
-    tan_phi = np.empty((nb, nv))
     for b in range(nb):
         for v in range(nv):
-            i, w = below[v], weights[v]
-            v_ip = (1.0 - w) * tri[1, b, i] + w * tri[1, b, i + 1]
-            v_oop = (1.0 - w) * tri[0, b, i] + w * tri[0, b, i + 1]
+            i, wt = below[v], weights[v]
+            v_ip = (1.0 - wt) * tri[1, b, i] + wt * tri[1, b, i + 1]
+            v_oop = (1.0 - wt) * tri[0, b, i] + wt * tri[0, b, i + 1]
             v_ip = 1e-6 if v_ip < 1e-6 else v_ip
             dbeta[b, v] = v_ip / r_trail[v] * dt
             tan_phi[b, v] = v_oop / v_ip
-    return gamma_dyn, dbeta, tan_phi, gamma_qs
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _near_wake_kernel(basis, u_ax, u_t, w, polar_table, chord, circ_x, circ_gamma_qs,
+                      two_over_chord, dt, below, weights, r_trail, xy, geometry, solver, buffers,
+                      new, tri, gamma_dyn, dbeta, tan_phi, gamma_qs):
+    """The near-wake iteration of one step (3.4.1) in one call: circulation evaluations
+    (:func:`_iteration_kernel`) alternating with :func:`near_wake.advance_kernel` from the start
+    induction ``w`` (overwritten), then the new near-wake state (:func:`near_wake.commit_kernel`).
+    Returns ``(iterations, status)``; the outputs of the last evaluation stay in the arrays."""
+    lut, angle_offset, alpha_step, n_cells = polar_table
+    iterations, status = 0, ITERATING
+    while status == ITERATING:
+        _iteration_kernel(basis, u_ax, u_t, w, lut, angle_offset, alpha_step, n_cells, chord,
+                          circ_x, circ_gamma_qs, two_over_chord, dt, below, weights, r_trail, tri,
+                          gamma_dyn, dbeta, tan_phi, gamma_qs)
+        status = advance_kernel(iterations, gamma_dyn, dbeta, tan_phi, xy, geometry, solver,
+                                buffers, w, new)
+        iterations += 1
+    commit_kernel(buffers)
+    return iterations, status
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
