@@ -622,8 +622,11 @@ class FarWake:
                       else np.ascontiguousarray(np.asarray(omega, dtype=float).reshape(ns)))
         lo, hi = opts.coupling_factor_bounds
         tip = self._tip_loss_fn
-        (u_blades, u_fast, u_slow, k_sec, k_blade, a_ref, a_fw, F, fast, taus, a_mean, adapted,
-         power) = _annular_step_kernel(
+        nb = self.n_blades
+        blade_out = np.empty((7, nb, ns))  # u_axial, u_tangential, k_sec, a_ref, a_fw, F, fast
+        grid_out = np.empty((7, ns))  # u_fast[2], u_slow[2], tau_1, tau_2, adapted weight
+        k_blade = np.empty(nb)
+        a_mean, power = _annular_step_kernel(
             ct, phi, v, dT, self._zeros if w is None else w, self._zeros if cq is None else cq,
             omega_grid, state.coupling_factor_sectional, state.u_fast.reshape(2, ns),
             state.u_slow.reshape(2, ns), state.adapted_weight.reshape(ns),
@@ -631,7 +634,10 @@ class FarWake:
             self.inflow._tau_shape, self.rotor_radius, self._hawc2_inflow, float(dt),
             self._nw, self._computed_k, w is not None, cq is not None, opts.coupling_factor_lag,
             self._adapt, opts.adapted_weight_filter == "slow", opts.filter_tangential,
-            opts.tip_loss, self._k_fixed, float(lo), float(hi), self._limit(), self._default_fast)
+            opts.tip_loss, self._k_fixed, float(lo), float(hi), self._limit(), self._default_fast,
+            blade_out, grid_out, k_blade)
+        u_blades, k_sec, a_ref, a_fw, F, fast = blade_out[:2], blade_out[2], blade_out[3], blade_out[4], blade_out[5], blade_out[6]
+        u_fast, u_slow, taus, adapted = grid_out[0:2], grid_out[2:4], grid_out[4:6], grid_out[6]
         if not math.isfinite(power):
             self._inputs(inputs)  # names the bad field, if it is an input
             raise FarWakeError("FarWake.step: the induction is not finite")
@@ -777,13 +783,13 @@ def _annular_step_kernel(ct, phi, v, dT, w, cq, omega_grid, k_prev, u_fast, u_sl
                          tip_exponent, tip_min_sin, tip_floor, calc_r, area_weights, tau_shape,
                          rotor_radius, hawc2_inflow, dt, nw, computed_k, has_w, has_cq, lag_on,
                          adapt, weight_on_slow, filter_tangential, tip_loss_on, k_fixed, lo, hi,
-                         lim, default_fast):
-    """One :meth:`FarWake.step` on the annular grid (module docstring, steps 1-4). Returns
-    ``(u_blades[2, nb, ns], u_fast[2, ns], u_slow[2, ns], k_sec, k_blade, a_ref, a_fw, F,
-    fast_weight, taus[2, ns], a_mean, adapted[ns], sum of u_dyn^2)``, ``[nb, ns]`` unless
-    noted (grid values at the blades)."""
+                         lim, default_fast, blade_out, grid_out, k_blade_out):
+    """One :meth:`FarWake.step` on the annular grid (module docstring, steps 1-4). Fills
+    ``blade_out[7, nb, ns]`` (u_axial, u_tangential, k_sec, a_ref, a_fw, F, fast weight: grid
+    values at the blades), ``grid_out[7, ns]`` (u_fast[2], u_slow[2], tau_1, tau_2, adapted
+    weight) and ``k_blade_out[nb]``; returns ``(a_mean, sum of u_dyn^2)``."""
     nb, ns = ct.shape
-    F = np.empty((nb, ns))
+    F = blade_out[5]
     tip_loss_kernel(phi.reshape(nb * ns), tip_exponent.reshape(nb * ns), tip_min_sin, tip_floor,
                     F.reshape(nb * ns))
     ones = np.ones(nb)
@@ -834,15 +840,15 @@ def _annular_step_kernel(ct, phi, v, dT, w, cq, omega_grid, k_prev, u_fast, u_sl
         a_mean += u_qs[0, s] * area_weights[s]
     a_mean /= v_mean  # u_FW,QS / v_inf (2.15-2.16)
     s1, s2 = loading_scales(rotor_radius, v_mean, a_mean, hawc2_inflow)
-    taus = np.empty((2, ns))
-    adapted = adapted_prev.copy()
+    taus = grid_out[4:6]
+    adapted = grid_out[6]
+    adapted[:] = adapted_prev
     if adapt:
         adapted_qs = _adapted_weight_kernel(a_ref, a_fw, default_fast)
     fast = np.full(ns, default_fast)
-    u_new_fast = np.empty((2, ns))
-    u_new_slow = np.empty((2, ns))
-    u_blades = np.empty((2, nb, ns))
-    at_blades = np.empty((3, nb, ns))  # a_ref, a_fw, fast weight
+    u_new_fast = grid_out[0:2]
+    u_new_slow = grid_out[2:4]
+    u_blades = blade_out[0:2]
     power = 0.0
     for s in range(ns):
         taus[0, s] = tau_shape[0, s] * s1
@@ -864,8 +870,9 @@ def _annular_step_kernel(ct, phi, v, dT, w, cq, omega_grid, k_prev, u_fast, u_sl
             for b in range(nb):
                 u_blades[c, b, s] = u_dyn
         for b in range(nb):
-            at_blades[0, b, s] = a_ref[s]
-            at_blades[1, b, s] = a_fw[s]
-            at_blades[2, b, s] = fast[s]
-    return (u_blades, u_new_fast, u_new_slow, k_sec, k_blade, at_blades[0], at_blades[1], F,
-            at_blades[2], taus, a_mean, adapted, power)
+            blade_out[3, b, s] = a_ref[s]
+            blade_out[4, b, s] = a_fw[s]
+            blade_out[6, b, s] = fast[s]
+    blade_out[2] = k_sec
+    k_blade_out[:] = k_blade
+    return a_mean, power
