@@ -69,18 +69,18 @@ def section_pitch_rate(angular_velocity: np.ndarray, chord: np.ndarray, normal: 
 def rotor_frame(kin: SectionKinematics) -> RotorFrame:
     """Radius and direction of rotation of each section (perpendicular to the blade axis)."""
     sense = 1.0 if kin.omega >= 0.0 else -1.0
-    radius, tangential = _frame_kernel(kin.position, np.asarray(kin.rotor_centre, dtype=float),
-                                       np.asarray(kin.shaft_axis, dtype=float), sense)
+    radius = np.empty(kin.position.shape[:2])
+    tangential = np.empty(kin.position.shape)
+    frame_kernel(kin.position, np.asarray(kin.rotor_centre, dtype=float),
+                 np.asarray(kin.shaft_axis, dtype=float), sense, radius, tangential)
     return RotorFrame(radius=radius, tangential=tangential, axial=kin.shaft_axis)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _frame_kernel(position, centre, axial, sense):
-    """``(radius[nb, ns], tangential[nb, ns, 3])``: in-plane distance from the rotor axis and
-    ``sense axial x in_plane / radius`` (``sense`` the sign of the rotor speed)."""
+def frame_kernel(position, centre, axial, sense, radius, tangential):
+    """Fills ``radius[nb, ns]``, ``tangential[nb, ns, 3]``: in-plane distance from the rotor
+    axis and ``sense axial x in_plane / radius`` (``sense`` the sign of the rotor speed)."""
     nb, ns, _ = position.shape
-    radius = np.empty((nb, ns))
-    tangential = np.empty((nb, ns, 3))
     a0, a1, a2 = axial[0], axial[1], axial[2]
     for b in range(nb):
         for s in range(ns):
@@ -95,7 +95,6 @@ def _frame_kernel(position, centre, axial, sense):
             tangential[b, s, 0] = (a1 * p2 - a2 * p1) * scale
             tangential[b, s, 1] = (a2 * p0 - a0 * p2) * scale
             tangential[b, s, 2] = (a0 * p1 - a1 * p0) * scale
-    return radius, tangential
 
 
 @dataclass(frozen=True)
@@ -129,16 +128,16 @@ class TriangleBasis:
 
 
 def triangle_basis(kin: SectionKinematics, frame: RotorFrame) -> TriangleBasis:
-    p = _basis_kernel(kin.wind, kin.velocity, kin.chord, kin.normal,
-                      np.asarray(frame.axial, dtype=float), frame.tangential)
+    p = np.empty((8,) + kin.wind.shape[:2])
+    basis_kernel(kin.wind, kin.velocity, kin.chord, kin.normal,
+                 np.asarray(frame.axial, dtype=float), frame.tangential, p)
     return TriangleBasis(*p, packed=p)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _basis_kernel(wind, velocity, chord, normal, axial, tangential):
-    """The projections of :class:`TriangleBasis`, packed ``[8, nb, ns]``."""
+def basis_kernel(wind, velocity, chord, normal, axial, tangential, out):
+    """The projections of :class:`TriangleBasis`, packed ``out[8, nb, ns]`` (filled)."""
     nb, ns, _ = wind.shape
-    out = np.empty((8, nb, ns))
     for b in range(nb):
         for s in range(ns):
             air_c = air_n = air_o = air_t = ax_c = ax_n = t_c = t_n = 0.0
@@ -161,7 +160,6 @@ def _basis_kernel(wind, velocity, chord, normal, axial, tangential):
             out[5, b, s] = ax_n
             out[6, b, s] = t_c
             out[7, b, s] = t_n
-    return out
 
 
 def triangle_from_basis(b: TriangleBasis, u_axial: np.ndarray, u_tangential: np.ndarray) -> VelocityTriangle:
@@ -262,19 +260,19 @@ def section_forces(
     alpha_eff with the chord, so drag is along ``cos(a) chord + sin(a) normal`` and lift along
     ``-sin(a) chord + cos(a) normal`` (a = alpha_eff).
     """
-    return _forces_kernel(tri.v_rel, kin.chord, kin.normal, np.asarray(chord_length, dtype=float),
-                          cl, cd, cm, alpha_eff, float(air_density))
+    vectors = np.empty((2,) + kin.chord.shape)
+    scalars = np.empty((3,) + tri.v_rel.shape)
+    forces_kernel(tri.v_rel, kin.chord, kin.normal, np.asarray(chord_length, dtype=float),
+                  cl, cd, cm, alpha_eff, float(air_density), vectors[0], vectors[1], scalars[0],
+                  scalars[1], scalars[2])
+    return vectors[0], vectors[1], scalars[0], scalars[1], scalars[2]
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _forces_kernel(v_rel, chord, normal, chord_length, cl, cd, cm, alpha_eff, air_density):
-    """``(force, moment_vec, lift, drag, moment)`` of :func:`section_forces`."""
+def forces_kernel(v_rel, chord, normal, chord_length, cl, cd, cm, alpha_eff, air_density, force,
+                  moment_vec, lift, drag, moment):
+    """Fills ``(force, moment_vec, lift, drag, moment)`` of :func:`section_forces`."""
     nb, ns = v_rel.shape
-    force = np.empty((nb, ns, 3))
-    moment_vec = np.empty((nb, ns, 3))
-    lift = np.empty((nb, ns))
-    drag = np.empty((nb, ns))
-    moment = np.empty((nb, ns))
     half_rho = 0.5 * air_density
     for b in range(nb):
         for s in range(ns):
@@ -296,4 +294,3 @@ def _forces_kernel(v_rel, chord, normal, chord_length, cl, cd, cm, alpha_eff, ai
             moment_vec[b, s, 0] = -mo * (c1 * n2 - c2 * n1)
             moment_vec[b, s, 1] = -mo * (c2 * n0 - c0 * n2)
             moment_vec[b, s, 2] = -mo * (c0 * n1 - c1 * n0)
-    return force, moment_vec, lift, drag, moment

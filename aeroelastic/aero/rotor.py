@@ -23,16 +23,16 @@ import numpy as np
 from numba import njit
 
 from aeroelastic.aero.blade import BladeAero
-from aeroelastic.aero.circulation import DynamicCirculation, mid_step_kernel
+from aeroelastic.aero.circulation import CirculationState, DynamicCirculation, mid_step_kernel
+from aeroelastic.aero.circulation import step_kernel as circulation_step_kernel
 from aeroelastic.aero.far_wake import FarWake, FarWakeInputs, FarWakeOptions
 from aeroelastic.aero.kinematics import (
     SectionKinematics,
     SectionLoads,
+    basis_kernel,
+    forces_kernel,
+    frame_kernel,
     rotor_frame,
-    section_forces,
-    VelocityTriangle,
-    triangle_basis,
-    triangle_from_basis,
     triangle_kernel,
     velocity_triangle,
 )
@@ -115,6 +115,12 @@ class RotorAero:
         self._fw_cache = None
         # work arrays of the near-wake iteration: gamma_dyn, dbeta, tan phi, velocity triangle
         nv = blade.radius_trail.size
+        # per-step work arrays: rotor frame (radius, tangential), packed TriangleBasis, v_inf;
+        # quasi-steady cl, cd at the final triangle
+        nb = self.n_blades
+        self._kinematics_buffers = (np.empty(self.shape), np.empty(self.shape + (3,)),
+                                    np.empty((8,) + self.shape), np.empty(self.shape))
+        self._coefficients_qs = np.empty((2,) + self.shape)
         self._iteration_buffers = (np.empty(self.shape), np.empty((self.n_blades, nv)),
                                    np.empty((self.n_blades, nv)), np.empty((7,) + self.shape))
         # weights of eq. 3.5: sectional thrust force (dT dr) or thrust per metre (dT)
@@ -149,50 +155,60 @@ class RotorAero:
     # ------------------------------------------------------------------ step
     def step(self, state: RotorAeroState, kin: SectionKinematics, dt: float):
         """Advance one time step; returns ``(SectionLoads, new_state)``."""
-        frame = rotor_frame(kin)
-        basis = triangle_basis(kin, frame)
-        v_inf = kin.wind @ frame.axial
+        radius, tangential, basis, v_inf = self._kinematics_buffers
+        axial = np.asarray(kin.shaft_axis, dtype=float)
+        _kinematics_kernel(kin.position, np.asarray(kin.rotor_centre, dtype=float), axial,
+                           1.0 if kin.omega >= 0.0 else -1.0, kin.wind, kin.velocity, kin.chord,
+                           kin.normal, radius, tangential, basis, v_inf)
         fw_out, fw_state = self._far_wake_step(state, kin, v_inf, dt)
         u_ax, u_t = fw_out.u_axial, fw_out.u_tangential
+        circ = state.circulation
 
         if self.near_wake is None:
             w_ax = w_t = np.zeros(self.shape)
             nw_state, relaxation, iterations = None, np.zeros(()), 0
             reference = state.relaxation_reference
+            gamma_qs, v_circ = np.empty(self.shape), None  # eq. 3.8 at the final triangle
         else:
             relaxation, reference = self._relaxation(state, kin, basis, v_inf, dt)
-
-            circ = state.circulation
             nw, nw_state = self.near_wake, state.near_wake
             buffers = nw.buffers(nw_state)
             w = np.stack((state.w_near_axial, state.w_near_tangential))
             new = np.empty_like(w)
-            gamma_qs_last = np.empty(self.shape)
+            gamma_qs = np.empty(self.shape)
             gamma_dyn, dbeta, tan_phi, tri_iter = self._iteration_buffers
             iterations, status = _near_wake_kernel(
-                basis.packed, u_ax, u_t, w, self.blade.polars.table, self.blade.chord,
+                basis, u_ax, u_t, w, self.blade.polars.table, self.blade.chord,
                 circ.x.reshape(-1, 3), circ.gamma_qs, self.circulation._two_over_chord, dt,
                 self._trail_below, self._trail_weights, self.blade.radius_trail, nw_state.xy,
                 nw.kernel_constants, nw.solver(relaxation), buffers, new, tri_iter, gamma_dyn,
-                dbeta, tan_phi, gamma_qs_last)
+                dbeta, tan_phi, gamma_qs)
             w_ax, w_t, nw_state = new[0], new[1], NearWakeState(buffers[0])
+            # the circulation that was trailed (last evaluation of the iteration)
+            v_circ = tri_iter[2]
 
-        tri = triangle_from_basis(basis, u_ax + w_ax, u_t + w_t)
-        cl_qs, cd_qs, _ = self.blade.polars.coefficients(tri.alpha)
-        if self.near_wake is None:
-            gamma_qs, v_circ = 0.5 * tri.v_rel * self.blade.chord * cl_qs, tri.v_rel  # eq. 3.8
-        else:  # the circulation that was trailed (last evaluation of the iteration)
-            gamma_qs, v_circ = gamma_qs_last, tri_iter[2]
-        gamma, circ_state = self.circulation.step(state.circulation, gamma_qs, v_circ, dt)
-        air, air_state = self.airfoil.step(state.airfoil, tri.alpha, tri.v_rel, dt,
+        tri = np.empty((7,) + self.shape)  # VelocityTriangle fields
+        coeff_qs = self._coefficients_qs
+        circ_x = np.empty(self.shape + (3,))
+        gamma = np.empty(self.shape)
+        lut, angle_offset, alpha_step, n_cells = self.blade.polars.table
+        _triangle_circulation_kernel(
+            basis, u_ax, u_t, w_ax, w_t, lut, angle_offset, alpha_step, n_cells, self.blade.chord,
+            v_circ is None, gamma_qs, tri[2] if v_circ is None else v_circ, circ.x.reshape(-1, 3),
+            circ.gamma_qs, self.circulation._two_over_chord, float(dt), tri, coeff_qs,
+            circ_x.reshape(-1, 3), gamma)
+        circ_state = CirculationState(x=circ_x, gamma_qs=gamma_qs)
+        alpha_qs, v_rel, inflow_angle = tri[3], tri[2], tri[4]
+        air, air_state = self.airfoil.step(state.airfoil, alpha_qs, v_rel, dt,
                                            pitch_rate=kin.pitch_rate)
-        rho = self.options.air_density
-        force, moment, lift, drag, pitching = section_forces(
-            tri, kin, self.blade.chord, air.cl, air.cd, air.cm, air.alpha_eff, rho
-        )
-        thrust, tangential, thrust_qs, ct, cq = _rotor_loads_kernel(
-            force, np.asarray(frame.axial, dtype=float), frame.tangential, tri.inflow_angle, tri.v_rel,
-            self.blade.chord, cl_qs, cd_qs, rho, float(self.n_blades), v_inf, frame.radius)
+        rho = float(self.options.air_density)
+        vectors = np.empty((2,) + self.shape + (3,))  # force, moment
+        scalars = np.empty((8,) + self.shape)  # lift, drag, moment, thrust, tangential, T_qs, C_T, C_Q
+        _section_loads_kernel(tri, kin.chord, kin.normal, self.blade.chord, air.cl, air.cd, air.cm,
+                              air.alpha_eff, rho, axial, tangential, coeff_qs,
+                              float(self.n_blades), v_inf, radius, vectors, scalars)
+        force, moment = vectors
+        lift, drag, pitching, thrust, tangential_force, thrust_qs, ct, cq = scalars
 
         loads = SectionLoads(
             force=force,
@@ -201,11 +217,11 @@ class RotorAero:
             drag=drag,
             pitching_moment=pitching,
             thrust=thrust,
-            tangential_force=tangential,
-            alpha_qs=tri.alpha,
+            tangential_force=tangential_force,
+            alpha_qs=alpha_qs,
             alpha_eff=air.alpha_eff,
-            v_rel=tri.v_rel,
-            inflow_angle=tri.inflow_angle,
+            v_rel=v_rel,
+            inflow_angle=inflow_angle,
             cl=air.cl,
             cd=air.cd,
             cm=air.cm,
@@ -227,7 +243,7 @@ class RotorAero:
             thrust_coefficient=ct,
             torque_coefficient=cq,
             thrust_qs=thrust_qs,
-            inflow_angle=tri.inflow_angle,
+            inflow_angle=inflow_angle,
             relaxation=relaxation,
             relaxation_reference=reference,
             started=True,
@@ -288,7 +304,7 @@ class RotorAero:
         The operating point is (rotor speed, mean wind, mean section angle theta = pitch + twist
         + torsion, from chord . axis = sin(theta)).
         """
-        theta = math.atan2(float(basis.axial_chord.sum()), -float(basis.tangential_chord.sum()))
+        theta = math.atan2(float(basis[4].sum()), -float(basis[6].sum()))  # TriangleBasis rows
         omega, wind = abs(float(kin.omega)), float(v_inf.sum()) / v_inf.size
         ref = state.relaxation_reference
         opts = self.options
@@ -381,16 +397,57 @@ def _near_wake_kernel(basis, u_ax, u_t, w, polar_table, chord, circ_x, circ_gamm
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def _kinematics_kernel(position, centre, axial, sense, wind, velocity, chord, normal, radius,
+                       tangential, basis, v_inf):
+    """Rotor frame (``radius``, ``tangential``), packed :class:`TriangleBasis` ``basis[8, nb,
+    ns]`` and the free wind normal to the rotor ``v_inf[nb, ns]``, all filled."""
+    frame_kernel(position, centre, axial, sense, radius, tangential)
+    basis_kernel(wind, velocity, chord, normal, axial, tangential, basis)
+    nb, ns, _ = wind.shape
+    for b in range(nb):
+        for s in range(ns):
+            v_inf[b, s] = wind[b, s, 0] * axial[0] + wind[b, s, 1] * axial[1] + wind[b, s, 2] * axial[2]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _triangle_circulation_kernel(basis, u_ax, u_t, w_ax, w_t, lut, angle_offset, alpha_step,
+                                 n_cells, chord, joukowski, gamma_qs, v_circ, circ_x,
+                                 circ_gamma_qs, two_over_chord, dt, tri, coeff_qs, circ_x_new,
+                                 gamma):
+    """Final velocity triangle ``tri[7, nb, ns]`` with the total induction, the quasi-steady
+    ``coeff_qs[2]`` (cl, cd) there, and the step of the dynamic circulation (eq. 3.12, into
+    ``circ_x_new``, ``gamma``) from ``gamma_qs`` at ``v_circ``; ``joukowski``: ``gamma_qs`` is
+    first filled by eq. 3.8 at this triangle (``v_circ`` then its v_rel)."""
+    triangle_kernel(basis, u_ax + w_ax, u_t + w_t, tri)
+    lookup_kernel(lut, 0, 2, tri[3], angle_offset, alpha_step, n_cells, coeff_qs)
+    if joukowski:
+        nb, ns = u_ax.shape
+        for b in range(nb):
+            for s in range(ns):
+                gamma_qs[b, s] = 0.5 * tri[2, b, s] * chord[s] * coeff_qs[0, b, s]
+    circulation_step_kernel(circ_x, circ_gamma_qs, gamma_qs, v_circ, two_over_chord, dt,
+                            circ_x_new, gamma)
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _section_loads_kernel(tri, chord_dir, normal, chord, cl, cd, cm, alpha_eff, rho, axial,
+                          tangential, coeff_qs, n_blades, v_inf, radius, vectors, scalars):
+    """Section forces (:func:`kinematics.section_forces`) into ``vectors[2]`` (force, moment)
+    and ``scalars[:3]`` (lift, drag, moment), the rotor loads (:func:`_rotor_loads_kernel`)
+    into ``scalars[3:8]``."""
+    forces_kernel(tri[2], chord_dir, normal, chord, cl, cd, cm, alpha_eff, rho, vectors[0],
+                  vectors[1], scalars[0], scalars[1], scalars[2])
+    _rotor_loads_kernel(vectors[0], axial, tangential, tri[4], tri[2], chord, coeff_qs[0],
+                        coeff_qs[1], rho, n_blades, v_inf, radius, scalars[3], scalars[4],
+                        scalars[5], scalars[6], scalars[7])
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _rotor_loads_kernel(force, axial, tangential_dir, inflow_angle, v_rel, chord, cl_qs, cd_qs, rho,
-                        n_blades, v_inf, radius):
-    """Thrust and tangential force per length, and the quasi-steady thrust per length and the
-    thrust and torque coefficients (eq. 2.8) for the next far-wake update."""
+                        n_blades, v_inf, radius, thrust, tangential, thrust_qs, ct, cq):
+    """Fills the thrust and tangential force per length, and the quasi-steady thrust per length
+    and the thrust and torque coefficients (eq. 2.8) for the next far-wake update."""
     nb, ns = v_rel.shape
-    thrust = np.empty((nb, ns))
-    tangential = np.empty((nb, ns))
-    thrust_qs = np.empty((nb, ns))
-    ct = np.empty((nb, ns))
-    cq = np.empty((nb, ns))
     for b in range(nb):
         for s in range(ns):
             f0, f1, f2 = force[b, s, 0], force[b, s, 1], force[b, s, 2]
@@ -407,4 +464,3 @@ def _rotor_loads_kernel(force, axial, tangential_dir, inflow_angle, v_rel, chord
             thrust_qs[b, s] = t_qs
             ct[b, s] = t_qs * norm
             cq[b, s] = q_qs * norm
-    return thrust, tangential, thrust_qs, ct, cq
