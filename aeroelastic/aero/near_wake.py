@@ -62,9 +62,14 @@ only, not on the trailed strengths. :meth:`NearWake.solve` evaluates them once p
 from the wake geometry returned for the step's start induction (the previous step's converged
 induction); each iteration is then one batched matrix-vector product ``[2, nb, ns, nv] @
 [nb, nv]``. ``wake_geometry_per_iteration=True`` re-evaluates them in every iteration.
-All of it runs in numba kernels (``_convection_kernel``, ``_step_kernel``, ``_induce_kernel``,
-``_commit_kernel``, ``_relax_kernel``); the ~3 nb ns nv exponentials per step go through the
-vectorisable :func:`aeroelastic.aero.fast_exp.exp_inplace` (2 ulp).
+All of it runs in numba kernels that fill work arrays kept by the model (:meth:`NearWake.buffers`):
+the geometry (``_geometry_kernel``: ``_convection_kernel``, ``_step_kernel``), one pass of the
+iteration after each circulation evaluation (:func:`advance_kernel`: induction, relaxation,
+convergence rule) and the new state (:func:`commit_kernel`). :meth:`NearWake.solve` alternates
+a Python ``circulation_fn`` with :func:`advance_kernel`; the rotor model runs the same
+alternation with its compiled circulation evaluation in one compiled call per step. The ~3 nb
+ns nv exponentials per step go through the vectorisable
+:func:`aeroelastic.aero.fast_exp.exp_inplace` (2 ulp).
 Evidence for the default (NREL-5MW-like blade, 3 blades x 40 full-cosine sections, flat plate,
 dt = 0.02 s, pitch step of 2 deg in 0.1 s, iterated to 1e-5 m/s): the two choices give the
 same steady induction (difference below the tolerance); in the transient the axial induction
