@@ -306,6 +306,15 @@ class FarWake:
         self._hawc2_inflow = opts.dynamic_inflow.time_constants == "hawc2_2020"
         # the annular grid steps in one compiled kernel; the polar grid by the general code
         self._compiled_step = not self._polar
+        lo, hi = opts.coupling_factor_bounds
+        tip = self._tip_loss_fn
+        self._annular_constants = (
+            tip.exponent, tip._min_sin, tip.floor, self.calc_r, self.grid.area_weights,
+            self.inflow._tau_shape, self.rotor_radius, self._hawc2_inflow, self._nw,
+            self._computed_k, opts.coupling_factor_lag, self._adapt,
+            opts.adapted_weight_filter == "slow", opts.filter_tangential, opts.tip_loss,
+            self._k_fixed, float(lo), float(hi), self._limit(), self._default_fast)
+        self._omega_grid = np.empty(ns)  # rotor speed at the grid radii (scratch)
 
     # ------------------------------------------------------------------ inputs
     def _blade_array(self, name, value):
@@ -615,13 +624,12 @@ class FarWake:
         """:meth:`step` on the annular grid: one numba kernel (``_annular_step_kernel``, the
         same steps as the general-grid code of :meth:`step`; ``tests/test_far_wake.py`` checks
         that the two agree)."""
-        opts = self.options
-        g = self.grid
         ns = self.shape[1]
-        omega_grid = (np.full(ns, omega) if type(omega) is float
-                      else np.ascontiguousarray(np.asarray(omega, dtype=float).reshape(ns)))
-        lo, hi = opts.coupling_factor_bounds
-        tip = self._tip_loss_fn
+        if type(omega) is float:
+            omega_grid = self._omega_grid
+            omega_grid.fill(omega)
+        else:
+            omega_grid = np.ascontiguousarray(np.asarray(omega, dtype=float).reshape(ns))
         nb = self.n_blades
         blade_out = np.empty((7, nb, ns))  # u_axial, u_tangential, k_sec, a_ref, a_fw, F, fast
         grid_out = np.empty((7, ns))  # u_fast[2], u_slow[2], tau_1, tau_2, adapted weight
@@ -629,13 +637,8 @@ class FarWake:
         a_mean, power = _annular_step_kernel(
             ct, phi, v, dT, self._zeros if w is None else w, self._zeros if cq is None else cq,
             omega_grid, state.coupling_factor_sectional, state.u_fast.reshape(2, ns),
-            state.u_slow.reshape(2, ns), state.adapted_weight.reshape(ns),
-            tip.exponent, tip._min_sin, tip.floor, self.calc_r, g.area_weights,
-            self.inflow._tau_shape, self.rotor_radius, self._hawc2_inflow, float(dt),
-            self._nw, self._computed_k, w is not None, cq is not None, opts.coupling_factor_lag,
-            self._adapt, opts.adapted_weight_filter == "slow", opts.filter_tangential,
-            opts.tip_loss, self._k_fixed, float(lo), float(hi), self._limit(), self._default_fast,
-            blade_out, grid_out, k_blade)
+            state.u_slow.reshape(2, ns), state.adapted_weight.reshape(ns), float(dt),
+            w is not None, cq is not None, self._annular_constants, blade_out, grid_out, k_blade)
         u_blades, k_sec, a_ref, a_fw, F, fast = blade_out[:2], blade_out[2], blade_out[3], blade_out[4], blade_out[5], blade_out[6]
         u_fast, u_slow, taus, adapted = grid_out[0:2], grid_out[2:4], grid_out[4:6], grid_out[6]
         if not math.isfinite(power):
@@ -780,14 +783,15 @@ def _adapted_weight_kernel(a_ref, a_fw, default_fast):
 
 @njit(cache=True, nogil=True, error_model="numpy")
 def _annular_step_kernel(ct, phi, v, dT, w, cq, omega_grid, k_prev, u_fast, u_slow, adapted_prev,
-                         tip_exponent, tip_min_sin, tip_floor, calc_r, area_weights, tau_shape,
-                         rotor_radius, hawc2_inflow, dt, nw, computed_k, has_w, has_cq, lag_on,
-                         adapt, weight_on_slow, filter_tangential, tip_loss_on, k_fixed, lo, hi,
-                         lim, default_fast, blade_out, grid_out, k_blade_out):
+                         dt, has_w, has_cq, constants, blade_out, grid_out, k_blade_out):
     """One :meth:`FarWake.step` on the annular grid (module docstring, steps 1-4). Fills
     ``blade_out[7, nb, ns]`` (u_axial, u_tangential, k_sec, a_ref, a_fw, F, fast weight: grid
     values at the blades), ``grid_out[7, ns]`` (u_fast[2], u_slow[2], tau_1, tau_2, adapted
-    weight) and ``k_blade_out[nb]``; returns ``(a_mean, sum of u_dyn^2)``."""
+    weight) and ``k_blade_out[nb]``; returns ``(a_mean, sum of u_dyn^2)``. ``constants``: the
+    model's geometry and switches (``FarWake._annular_constants``)."""
+    (tip_exponent, tip_min_sin, tip_floor, calc_r, area_weights, tau_shape, rotor_radius,
+     hawc2_inflow, nw, computed_k, lag_on, adapt, weight_on_slow, filter_tangential, tip_loss_on,
+     k_fixed, lo, hi, lim, default_fast) = constants
     nb, ns = ct.shape
     F = blade_out[5]
     tip_loss_kernel(phi.reshape(nb * ns), tip_exponent.reshape(nb * ns), tip_min_sin, tip_floor,

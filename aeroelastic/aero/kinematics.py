@@ -166,14 +166,16 @@ def triangle_from_basis(b: TriangleBasis, u_axial: np.ndarray, u_tangential: np.
     """Eqs 2.1-2.4 with induced velocities ``u_axial``, ``u_tangential`` [nb, ns]: the relative
     air velocity is ``air - u_axial * shaft_axis - u_tangential * tangential``."""
     out = np.empty((7,) + b.packed.shape[1:])
-    triangle_kernel(b.packed, np.asarray(u_axial, dtype=float), np.asarray(u_tangential, dtype=float), out)
+    triangle_kernel(b.packed, np.asarray(u_axial, dtype=float), np.asarray(u_tangential, dtype=float), out,
+                    True)
     return VelocityTriangle(*out, packed=out)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def triangle_kernel(basis, u_axial, u_tangential, out):
+def triangle_kernel(basis, u_axial, u_tangential, out, with_inflow_angle):
     """Velocity triangle ``out[7, nb, ns]`` (the fields of :class:`VelocityTriangle` in order)
-    from the packed basis ``[8, nb, ns]`` and the induced velocities ``[nb, ns]``."""
+    from the packed basis ``[8, nb, ns]`` and the induced velocities ``[nb, ns]``;
+    ``with_inflow_angle`` False leaves ``out[4]`` (phi) as it was."""
     nb, ns = out.shape[1], out.shape[2]
     for b in range(nb):
         for s in range(ns):
@@ -186,7 +188,8 @@ def triangle_kernel(basis, u_axial, u_tangential, out):
             out[1, b, s] = v_ip
             out[2, b, s] = np.hypot(v_c, v_n)
             out[3, b, s] = np.arctan2(v_n, v_c)
-            out[4, b, s] = np.arctan2(v_oop, v_ip)
+            if with_inflow_angle:
+                out[4, b, s] = np.arctan2(v_oop, v_ip)
             out[5, b, s] = v_c
             out[6, b, s] = v_n
 

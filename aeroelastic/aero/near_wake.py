@@ -480,7 +480,7 @@ def _geometry_kernel(xy, dbeta, tan_phi, geometry, buffers):
     (convection, rc_after_convection, integrated, neg_inv_phi, neg_d, neg_b1, neg_b2, a2,
      conv_offset, neg_half_pi_over_phi_geo, inv_root_correction, trail_r, inv_4pi_h, h2,
      amp) = geometry
-    decayed, k, k2, w_old, tan, dg, f, work = buffers
+    decayed, k, k2, w_old, tan, dg, f, work, _ = buffers
     if convection:
         _convection_kernel(f, tan_phi, neg_b1, neg_b2, a2, conv_offset, rc_after_convection,
                            neg_half_pi_over_phi_geo, inv_root_correction, work)
@@ -504,6 +504,10 @@ def advance_kernel(iteration, gamma, dbeta, tan_phi, xy, geometry, solver, buffe
     implementation of the iteration: :meth:`NearWake.solve` and compiled drivers (the rotor
     model's) alternate a circulation evaluation and this call."""
     iterate, per_iteration, tolerance, max_iterations, gain = solver
+    if iteration == 0:  # the step's wake geometry (kept for NearWake.step_geometry)
+        first_geometry = buffers[8]
+        first_geometry[0] = dbeta
+        first_geometry[1] = tan_phi
     if iteration == 0 or per_iteration:
         _geometry_kernel(xy, dbeta, tan_phi, geometry, buffers)
     k2, w_old, dg = buffers[2], buffers[3], buffers[5]
@@ -522,7 +526,7 @@ def advance_kernel(iteration, gamma, dbeta, tan_phi, xy, geometry, solver, buffe
 def commit_kernel(buffers):
     """The new state in ``buffers``' decayed states: add the elements trailed with the strengths
     of the last :func:`advance_kernel` call."""
-    decayed, k, _, _, tan, dg, _, _ = buffers
+    decayed, k, _, _, tan, dg, _, _, _ = buffers
     _commit_kernel(decayed, k, tan, dg)
 
 
@@ -821,18 +825,20 @@ class NearWake:
     def buffers(self, state: NearWakeState) -> tuple:
         """Work arrays of one step from ``state`` for the kernels (:func:`advance_kernel`):
         ``(decayed[2, T, nb, ns, nv], k[T, nb, ns, nv], k2[2, nb, ns, nv], w_old[2, nb, ns],
-        tan_phi[nb, nv], dgamma[nb, nv], f[nb, ns, nv], work)``: the decayed old states (new,
-        they become the next state), the new-element coefficients (summed over terms in
-        ``k2``, the tangential ones times tan phi), the induction of the decayed states, the
-        wake geometry's tan phi, the last trailed strengths, the convection factor, scratch.
-        All but ``decayed`` are kept by the model (one allocation per blade count)."""
+        tan_phi[nb, nv], dgamma[nb, nv], f[nb, ns, nv], work, first_geometry[2, nb, nv])``:
+        the decayed old states (new, they become the next state), the new-element
+        coefficients (summed over terms in ``k2``, the tangential ones times tan phi), the
+        induction of the decayed states, the wake geometry's tan phi, the last trailed
+        strengths, the convection factor, scratch, and the (dbeta, tan phi) of the step's
+        first circulation evaluation. All but ``decayed`` are kept by the model (one
+        allocation per blade count)."""
         nb = state.xy.shape[2]
         scratch = self._scratch.get(nb)
         if scratch is None:
             n_terms, ns, nv = self.n_terms, self.ns, self.nv
             scratch = (np.empty((n_terms, nb, ns, nv)), np.empty((2, nb, ns, nv)),
                        np.empty((2, nb, ns)), np.empty((nb, nv)), np.empty((nb, nv)),
-                       np.empty((nb, ns, nv)), np.empty(4 * nb * ns * nv))
+                       np.empty((nb, ns, nv)), np.empty(4 * nb * ns * nv), np.empty((2, nb, nv)))
             self._scratch[nb] = scratch
         return (np.empty(state.xy.shape),) + scratch
 
@@ -877,6 +883,19 @@ class NearWake:
         _geometry_kernel(state.xy, np.ascontiguousarray(dbeta), np.ascontiguousarray(tan_phi),
                          self.kernel_constants, buffers)
         return buffers
+
+    def step_geometry(self, n_blades: int | None = None):
+        """``(dbeta[nb, nv], tan_phi[nb, nv])`` of the last step solved by this model (its
+        first circulation evaluation: the wake geometry of the step, :meth:`solve`), copies."""
+        g = self._scratch[self.n_blades if n_blades is None else n_blades][-1]
+        return g[0].copy(), g[1].copy()
+
+    def decay_factors(self, dbeta, tan_phi) -> np.ndarray:
+        """``[T, nb, ns, nv]``: the factor by which the step with wake geometry ``dbeta``,
+        ``tan_phi[nb, nv]`` multiplies each decaying state (eqs. 2.26-2.27 / 3.15)."""
+        dbeta = np.ascontiguousarray(dbeta, dtype=float)
+        ones = NearWakeState(np.ones((2, self.n_terms, dbeta.shape[0], self.ns, self.nv)))
+        return self._geometry(ones, dbeta, tan_phi)[0][0]
 
     def induction(self, state: NearWakeState, dgamma, dbeta, tan_phi):
         """One step of the trailing algorithm (3.15 or 2.27), not committed.

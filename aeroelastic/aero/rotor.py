@@ -113,7 +113,8 @@ class RotorAero:
         # below and above each trailing point [nv]
         self._trail_below, self._trail_weights = _interpolation_weights(blade.span_calc, blade.span_trail)
         self._fw_cache = None
-        # work arrays of the near-wake iteration: gamma_dyn, dbeta, tan phi, velocity triangle
+        # work arrays of the near-wake iteration: trial induction, gamma_dyn, dbeta, tan phi,
+        # velocity triangle
         nv = blade.radius_trail.size
         # per-step work arrays: rotor frame (radius, tangential), packed TriangleBasis, v_inf;
         # quasi-steady cl, cd at the final triangle
@@ -121,7 +122,8 @@ class RotorAero:
         self._kinematics_buffers = (np.empty(self.shape), np.empty(self.shape + (3,)),
                                     np.empty((8,) + self.shape), np.empty(self.shape))
         self._coefficients_qs = np.empty((2,) + self.shape)
-        self._iteration_buffers = (np.empty(self.shape), np.empty((self.n_blades, nv)),
+        self._iteration_buffers = (np.empty((2,) + self.shape), np.empty(self.shape),
+                                   np.empty((self.n_blades, nv)),
                                    np.empty((self.n_blades, nv)), np.empty((7,) + self.shape))
         # weights of eq. 3.5: sectional thrust force (dT dr) or thrust per metre (dT)
         self._coupling_weight_width = (
@@ -173,12 +175,12 @@ class RotorAero:
             relaxation, reference = self._relaxation(state, kin, basis, v_inf, dt)
             nw, nw_state = self.near_wake, state.near_wake
             buffers = nw.buffers(nw_state)
-            w = np.stack((state.w_near_axial, state.w_near_tangential))
-            new = np.empty_like(w)
+            new = np.empty((2,) + self.shape)
             gamma_qs = np.empty(self.shape)
-            gamma_dyn, dbeta, tan_phi, tri_iter = self._iteration_buffers
+            w, gamma_dyn, dbeta, tan_phi, tri_iter = self._iteration_buffers
             iterations, status = _near_wake_kernel(
-                basis, u_ax, u_t, w, self.blade.polars.table, self.blade.chord,
+                basis, u_ax, u_t, state.w_near_axial, state.w_near_tangential, w,
+                self.blade.polars.table, self.blade.chord,
                 circ.x.reshape(-1, 3), circ.gamma_qs, self.circulation._two_over_chord, dt,
                 self._trail_below, self._trail_weights, self.blade.radius_trail, nw_state.xy,
                 nw.kernel_constants, nw.solver(relaxation), buffers, new, tri_iter, gamma_dyn,
@@ -302,11 +304,12 @@ class RotorAero:
         """Relaxation factor of eqs 3.26-3.27, re-estimated only when the operating point moved.
 
         The operating point is (rotor speed, mean wind, mean section angle theta = pitch + twist
-        + torsion, from chord . axis = sin(theta)).
+        + torsion, from chord . axis = sin(theta)). (numpy's sums: a pitch ramp can hit the
+        update threshold to the last bit, so their rounding is part of the result.)
         """
         theta = math.atan2(float(basis[4].sum()), -float(basis[6].sum()))  # TriangleBasis rows
         omega, wind = abs(float(kin.omega)), float(v_inf.sum()) / v_inf.size
-        ref = state.relaxation_reference
+        ref = state.relaxation_reference.tolist()
         opts = self.options
         if state.started and math.isfinite(ref[0] + ref[1] + ref[2]):  # scalars: cheap here
             frac = opts.relaxation_update_fraction
@@ -314,7 +317,7 @@ class RotorAero:
                      or abs(wind - ref[1]) > frac * max(abs(ref[1]), 1e-9)
                      or abs(theta - ref[2]) > math.radians(opts.relaxation_update_deg))
             if not moved:
-                return state.relaxation, ref
+                return state.relaxation, state.relaxation_reference
         now = np.array([omega, wind, theta])
         fixed = opts.near_wake.relaxation
         if fixed is not None:
@@ -358,7 +361,7 @@ def _iteration_kernel(basis, u_ax, u_t, w, lut, angle_offset, alpha_step, n_cell
     v_oop / v_ip`` (helix angle = inflow angle)."""
     nb, ns = u_ax.shape
     nv = r_trail.size
-    triangle_kernel(basis, u_ax + w[0], u_t + w[1], tri)
+    triangle_kernel(basis, u_ax + w[0], u_t + w[1], tri, False)  # (phi not needed here)
     cl = np.empty((1, nb, ns))
     lookup_kernel(lut, 0, 1, tri[3], angle_offset, alpha_step, n_cells, cl)
     for b in range(nb):
@@ -376,13 +379,16 @@ def _iteration_kernel(basis, u_ax, u_t, w, lut, angle_offset, alpha_step, n_cell
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
-def _near_wake_kernel(basis, u_ax, u_t, w, polar_table, chord, circ_x, circ_gamma_qs,
-                      two_over_chord, dt, below, weights, r_trail, xy, geometry, solver, buffers,
-                      new, tri, gamma_dyn, dbeta, tan_phi, gamma_qs):
+def _near_wake_kernel(basis, u_ax, u_t, w_ax_start, w_t_start, w, polar_table, chord, circ_x,
+                      circ_gamma_qs, two_over_chord, dt, below, weights, r_trail, xy, geometry,
+                      solver, buffers, new, tri, gamma_dyn, dbeta, tan_phi, gamma_qs):
     """The near-wake iteration of one step (3.4.1) in one call: circulation evaluations
     (:func:`_iteration_kernel`) alternating with :func:`near_wake.advance_kernel` from the start
-    induction ``w`` (overwritten), then the new near-wake state (:func:`near_wake.commit_kernel`).
-    Returns ``(iterations, status)``; the outputs of the last evaluation stay in the arrays."""
+    induction ``(w_ax_start, w_t_start)`` (trial induction in ``w[2, nb, ns]``), then the new
+    near-wake state (:func:`near_wake.commit_kernel`). Returns ``(iterations, status)``; the
+    outputs of the last evaluation stay in the arrays."""
+    w[0] = w_ax_start
+    w[1] = w_t_start
     lut, angle_offset, alpha_step, n_cells = polar_table
     iterations, status = 0, ITERATING
     while status == ITERATING:
@@ -418,7 +424,7 @@ def _triangle_circulation_kernel(basis, u_ax, u_t, w_ax, w_t, lut, angle_offset,
     ``coeff_qs[2]`` (cl, cd) there, and the step of the dynamic circulation (eq. 3.12, into
     ``circ_x_new``, ``gamma``) from ``gamma_qs`` at ``v_circ``; ``joukowski``: ``gamma_qs`` is
     first filled by eq. 3.8 at this triangle (``v_circ`` then its v_rel)."""
-    triangle_kernel(basis, u_ax + w_ax, u_t + w_t, tri)
+    triangle_kernel(basis, u_ax + w_ax, u_t + w_t, tri, True)
     lookup_kernel(lut, 0, 2, tri[3], angle_offset, alpha_step, n_cells, coeff_qs)
     if joukowski:
         nb, ns = u_ax.shape

@@ -234,6 +234,8 @@ class UnsteadyAirfoil:
 
     # ------------------------------------------------------------------ helpers
     def _check(self, name: str, value, shape=None) -> np.ndarray:
+        if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == shape:
+            return value  # (the common case, cheap)
         arr = np.asarray(value, dtype=float)
         if arr.ndim != 2 or arr.shape[1] != self.n_sections or (shape is not None and arr.shape != shape):
             want = shape if shape is not None else f"(nb, {self.n_sections})"

@@ -45,7 +45,7 @@ step evaluates the far wake once, with the kinematics of the first Newton iterat
 rotor its critical eigenvalue is off by 12 % in sigma (0.333 against 0.298 1/s). Near-wake
 states enter a step only through their decayed values: the column of ``xy[c, t, b, s, v]`` is
 ``decay[t, b, s, v]`` times the response to an extra induction ``w_old[c, b, s]``, plus its own
-decayed value (``NearWake._kernel``), so 2 x ns evaluations give all 4 ns nv columns of a blade.
+decayed value (``NearWake.decay_factors``), so 2 x ns evaluations give all 4 ns nv columns of a blade.
 
 Eigenvalues
 -----------
@@ -542,32 +542,10 @@ def _near_wake_decay(step: CoupledStep, ref: RotorState) -> np.ndarray:
     """``decay[T, nb, ns, nv]`` of the near-wake states in the step from ``ref`` (the wake
     geometry of a step is fixed by its first circulation evaluation, at the previous step's
     induction: ``NearWake.solve``)."""
-    rot = step.rotor
-    aero = rot.aero
-    nw = aero.near_wake
-    captured = {}
-    orig = nw._kernel
-
-    def spy(state, dbeta, tan_phi):
-        kern = orig(state, dbeta, tan_phi)
-        if "decay" not in captured:
-            with np.errstate(divide="ignore", invalid="ignore"):
-                captured["decay"] = np.where(state.xy != 0, kern.decayed / state.xy, np.nan)
-            captured["args"] = (dbeta.copy(), tan_phi.copy())
-        return kern
-
-    nw._kernel = spy
-    try:
-        step.aero_loads(ref.aero, ref.q, ref.qt)
-    finally:
-        nw._kernel = orig
-    # decay is the same for the axial and tangential component; states that are zero give NaN:
-    # recompute from a unit state
-    dbeta, tan_phi = captured["args"]
-    from aeroelastic.aero.near_wake import NearWakeState
-    ones = NearWakeState(np.ones_like(ref.aero.near_wake.xy))
-    kern = orig(ones, dbeta, tan_phi)
-    return kern.decayed[0]
+    nw = step.rotor.aero.near_wake
+    step.aero_loads(ref.aero, ref.q, ref.qt)
+    # the same for the axial and tangential component
+    return nw.decay_factors(*nw.step_geometry(ref.aero.near_wake.xy.shape[2]))
 
 
 def coupled_jacobian(lz: Linearizer, reference: RotorState) -> Linearisation:
