@@ -72,14 +72,14 @@ class StabilityAnalysis:
     ``f_max`` whose damping ratio is below it (at least)."""
 
     def __init__(self, case: CaseConfig, f_max: float = 8.0, quiet: bool = False,
-                 method: str = "dense", zeta_cover: float = 0.02):
+                 method: str = "dense", zeta_cover: float | None = None):
         if method not in METHODS:
             raise ValueError(f"stability method must be one of {METHODS}, got {method!r}")
         self.case = case
         self.f_max = float(f_max)
         self.quiet = quiet
         self.method = method
-        self.zeta_cover = float(zeta_cover)
+        self.zeta_cover = zeta_cover  # None: each method's default
         self.step: CoupledStep | None = None
         self.linearizer: Linearizer | None = None
         self.points: list[dict] = []
@@ -123,7 +123,8 @@ class StabilityAnalysis:
             else:
                 modes, eigs, lin = matrix_free_modes(
                     self.step, self.linearizer, op.state, self.f_max, k=k,
-                    zeta_cover=self.zeta_cover, quiet=self.quiet)
+                    zeta_cover=0.02 if self.zeta_cover is None else self.zeta_cover,
+                    quiet=self.quiet)
                 k = {n: b.k for n, b in lin.blocks.items()}
                 info = lin.info(self.f_max)
             t_lin = time.perf_counter() - tic - t_op

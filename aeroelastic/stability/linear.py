@@ -78,6 +78,9 @@ from structures.rotor import RotorSimulation, build_rotor
 #: map, not the runaway's iteration error)
 LINEAR_NEWTON_TOLERANCE = 1e-9
 LINEAR_NEAR_WAKE_TOLERANCE = 1e-9
+#: extra old-wake induction of the near-wake columns of :func:`coupled_blocks`, in units of the
+#: near-wake states' finite-difference step
+NEAR_WAKE_INDUCTION_STEP = 100.0
 
 
 def check_isotropic(case: CaseConfig) -> None:
@@ -569,31 +572,201 @@ def coupled_jacobian(lz: Linearizer, reference: RotorState) -> Linearisation:
     return Linearisation(ch, reference, J, st.dt, ch.omega, st.wind, time.perf_counter() - tic, {})
 
 
-def coupled_blocks(lz: Linearizer, reference: RotorState) -> Linearisation:
+def near_wake_chart_indices(ch: StateChart) -> np.ndarray | None:
+    """Blade-0 chart index of ``xy[c, t, 0, s, v]`` as ``[2, T, ns, nv]`` (the codec moves the
+    blade axis first, then ravels), or None without a near wake."""
+    sl = ch.codec.blade_slices().get("near_wake.xy")
+    if sl is None:
+        return None
+    shape = next(s for p, s, _ in ch.codec.blade_fields if p == "near_wake.xy")
+    c, T, _, ns, nv = shape
+    return ch.segments()["aero"].start + sl.start + np.arange(c * T * ns * nv).reshape(c, T, ns, nv)
+
+
+class _OldWakeInduction:
+    """Context: every near-wake kernel of the coupled step gets an extra old-wake induction
+    ``dw`` on ``w_old[c, 0, s]`` (what a perturbation of the states of blade 0, section s,
+    component c does to a step, divided by their decay: module docstring). Also records the
+    decay factors of the last kernel (the committed, converged evaluation)."""
+
+    def __init__(self, step: CoupledStep, c: int | None = None, s: int | None = None,
+                 dw: float = 0.0):
+        self.nw = step.rotor.aero.near_wake
+        self.c, self.s, self.dw = c, s, dw
+        self.args = None
+
+    def __enter__(self):
+        orig = self.nw._kernel
+
+        def kernel(state, dbeta, tan_phi):
+            kern = orig(state, dbeta, tan_phi)
+            if self.c is not None:
+                kern.w_old[self.c, 0, self.s] += self.dw
+            self.args = (np.array(dbeta), np.array(tan_phi))
+            return kern
+
+        self.nw._kernel = kernel
+        return self
+
+    def __exit__(self, *exc):
+        del self.nw._kernel  # back to the class method
+
+    def decay(self) -> np.ndarray:
+        """``decay[T, nb, ns, nv]`` of the last kernel call (from a unit state)."""
+        from aeroelastic.aero.near_wake import NearWakeState
+
+        nw = self.nw
+        ones = NearWakeState(np.ones((2, nw.n_terms, nw.n_blades, nw.ns, nw.nv)))
+        return type(nw)._kernel(nw, ones, *self.args).decayed[0]
+
+
+@dataclass
+class NearWakeBlock:
+    """A blade-pattern block whose near-wake columns are not stored: the column of the state
+    ``xy[c, t, 0, s, v]`` (block position ``nw_index[j]``) is ``decay[j] (response[:, group[j]]
+    + e_j)``, ``group = c ns + s`` (module docstring). ``rest``: the columns of all other states
+    (block positions ``rest_index``)."""
+
+    rest: np.ndarray  # [n, n_rest]
+    rest_index: np.ndarray
+    nw_index: np.ndarray  # [n_nw]
+    group: np.ndarray  # [n_nw]
+    decay: np.ndarray  # [n_nw]
+    response: np.ndarray  # [n, n_groups] per unit extra old-wake induction
+
+    @property
+    def shape(self):
+        n = self.rest.shape[0]
+        return (n, n)
+
+    @property
+    def dtype(self):
+        return np.result_type(self.rest.dtype, self.response.dtype)
+
+    def dense(self) -> np.ndarray:
+        n = self.shape[0]
+        out = np.zeros((n, n), self.dtype)
+        out[:, self.rest_index] = self.rest
+        out[:, self.nw_index] = self.response[:, self.group] * self.decay
+        out[self.nw_index, self.nw_index] += self.decay
+        return out
+
+    def _weighted(self, x_nw):
+        """``z[g] = sum_{j in g} decay_j x_j`` (the extra old-wake induction of ``x``)."""
+        z = np.zeros((self.response.shape[1],) + x_nw.shape[1:], np.result_type(x_nw, float))
+        np.add.at(z, self.group, self.decay.reshape((-1,) + (1,) * (x_nw.ndim - 1)) * x_nw)
+        return z
+
+    def matvec(self, x: np.ndarray) -> np.ndarray:
+        """``A x`` (``x`` a vector or ``[n, k]``)."""
+        xn = x[self.nw_index]
+        y = self.rest @ x[self.rest_index] + self.response @ self._weighted(xn)
+        y[self.nw_index] += self.decay.reshape((-1,) + (1,) * (x.ndim - 1)) * xn
+        return y
+
+    def shifted_solver(self, mu0: complex):
+        """``b -> (A - mu0 I)^-1 b`` by one LU of the bordered system of the other states and
+        the ``n_groups`` old-wake inductions (the near-wake states eliminated exactly: their own
+        block is diagonal plus rank ``n_groups``)."""
+        R, N = self.rest_index, self.nw_index
+        nR, G = R.size, self.response.shape[1]
+        A = self.rest[R].astype(complex)
+        A[np.arange(nR), np.arange(nR)] -= mu0
+        inv = 1.0 / (self.decay - mu0)  # d real, mu0 off the real axis
+        # W = P diag(inv): row g sums its states' decay_j inv_j
+        wv = self.decay * inv
+
+        def W(Y):  # [n_nw, k] -> [G, k]
+            out = np.zeros((G,) + Y.shape[1:], complex)
+            np.add.at(out, self.group, wv.reshape((-1,) + (1,) * (Y.ndim - 1)) * Y)
+            return out
+
+        C = self.rest[N]
+        UR, UN = self.response[R], self.response[N]
+        K = np.block([[A, UR], [W(C), np.eye(G) + W(UN)]])
+        lu = sla.lu_factor(K, check_finite=False)
+
+        def solve(b):
+            b = np.asarray(b, complex)
+            sol = sla.lu_solve(lu, np.r_[b[R], W(b[N])], check_finite=False)
+            xR, z = sol[:nR], sol[nR:]
+            x = np.empty(self.shape[0], complex)
+            x[R] = xR
+            x[N] = (b[N] - C @ xR - UN @ z) * inv
+            return x
+
+        return solve
+
+
+def coupled_blocks(lz: Linearizer, reference: RotorState,
+                   near_wake: str = "induction") -> Linearisation:
     """:func:`coupled_jacobian`'s blade-pattern blocks, accumulated column by column without the
-    full matrix (an ``nw`` rotor has ~8000 states per blade: the full matrix would need 4 GB):
-    ``sym = [[sum_k C_k, J_0c], [nb J_c0, J_cc]]``, ``cyc = sum_k C_k w^-k``."""
+    full matrix: ``sym = [[sum_k C_k, J_0c], [nb J_c0, J_cc]]``, ``cyc = sum_k C_k w^-k``.
+
+    Near-wake states (``nw``: 6560 of a blade's ~8000 states): ``near_wake = "induction"``
+    (default) gives their columns from ``2 ns`` coupled steps with an extra old-wake induction
+    ``w_old[c, 0, s]`` (:class:`NearWakeBlock`; exact, module docstring); ``"columns"`` takes
+    one coupled step per state like every other column (dense blocks)."""
+    if near_wake not in ("induction", "columns"):
+        raise ValueError(f"near_wake must be 'induction' or 'columns', got {near_wake!r}")
     tic = time.perf_counter()
     st = lz.step
     ch = lz.chart(reference)
     nb, m, c = ch.nb, ch.n_blade, ch.n_collective
     h = ch.step_sizes()
-    base = ch.local(st.step(reference))
+    nw_idx = near_wake_chart_indices(ch) if near_wake == "induction" else None
     w = np.exp(-2j * np.pi * np.arange(nb) / nb)
-    sym = np.empty((m + c, m + c), order="F")  # filled by columns
-    cyc = np.empty((m, m), complex, order="F")
+    if nw_idx is not None:
+        with _OldWakeInduction(st) as spy:
+            base = ch.local(st.step(reference))
+        decay4 = spy.decay()[:, 0]  # [T, ns, nv] of blade 0 (the axial and tangential alike)
+    else:
+        base = ch.local(st.step(reference))
     cols = np.r_[np.arange(m), nb * m + np.arange(c)]
+    if nw_idx is not None:
+        cols = cols[~np.isin(cols, nw_idx)]
+    blade_cols = cols[cols < m]
+    sym = np.empty((m + c, cols.size), order="F")  # filled by columns
+    cyc = np.empty((m, blade_cols.size), complex, order="F")
+
+    def project(y):
+        yb = y[:nb * m].reshape(nb, m)
+        return np.r_[yb.sum(axis=0), nb * y[nb * m:]], w @ yb
+
     for i, j in enumerate(cols):
         x = np.zeros(ch.size)
         x[j] = h[j]
         y = (ch.local(st.step(ch.state(x))) - base) / h[j]
-        yb = y[:nb * m].reshape(nb, m)
-        if i < m:
-            sym[:m, i] = yb.sum(axis=0)
-            sym[m:, i] = nb * y[nb * m:]
-            cyc[:, i] = w @ yb
+        if j < m:
+            sym[:, i], cyc[:, i] = project(y)
         else:
-            sym[:m, i] = yb[0]
+            sym[:m, i] = y[:m]
             sym[m:, i] = y[nb * m:]
+    counts = {"coupled_steps": 1 + cols.size}
+    if nw_idx is None:
+        return Linearisation(ch, reference, None, st.dt, ch.omega, st.wind,
+                             time.perf_counter() - tic, counts, blocks=(sym, cyc))
+    _, T, ns, nv = nw_idx.shape
+    # central differences, 100 x the near-wake states' own step: a column of a state whose
+    # decay is small is far above the noise of the iterations this way (module docstring)
+    hw = NEAR_WAKE_INDUCTION_STEP * float(h[nw_idx[0, 0, 0, 0]])
+    n_groups = 2 * ns
+    Us = np.empty((m + c, n_groups))
+    Uc = np.empty((m, n_groups), complex)
+    for cc in range(2):
+        for s in range(ns):
+            out = []
+            for sgn in (1.0, -1.0):
+                with _OldWakeInduction(st, cc, s, sgn * hw):
+                    out.append(ch.local(st.step(reference)))
+            Us[:, cc * ns + s], Uc[:, cc * ns + s] = project((out[0] - out[1]) / (2 * hw))
+    counts["coupled_steps"] += 2 * n_groups
+    index = nw_idx.ravel()
+    group = np.broadcast_to((np.arange(2)[:, None] * ns + np.arange(ns)[None, :])[:, None, :, None],
+                            nw_idx.shape).ravel()
+    decay = np.broadcast_to(decay4[None], nw_idx.shape).ravel()
+    sym_pos = np.where(cols < m, cols, cols - nb * m + m)  # chart index -> block position
+    blocks = (NearWakeBlock(sym, sym_pos, index, group, decay, Us),
+              NearWakeBlock(cyc, blade_cols, index, group, decay, Uc))
     return Linearisation(ch, reference, None, st.dt, ch.omega, st.wind,
-                         time.perf_counter() - tic, {}, blocks=(sym, cyc))
+                         time.perf_counter() - tic, counts, blocks=blocks)

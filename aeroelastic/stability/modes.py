@@ -75,31 +75,33 @@ def _eig_reduced(A):
     return mu, vr, live
 
 
-#: blocks larger than this go to ARPACK (the dense eigen-solution of an ``nw`` block of ~8000
-#: states would take hours on one core)
+#: blocks larger than this (or with near-wake states: :class:`.linear.NearWakeBlock`) are solved
+#: by shift-invert (:mod:`.shift_invert`): the dense eigen-solution of an ``nw`` block of ~8000
+#: states would take of the order of an hour on one core
 MAX_DENSE_EIGEN = 3000
-#: first numbers of eigenvalues asked of ARPACK (symmetric, cyclic): above the ~250 / ~50 roots
-#: with |mu| > 0.99 of the base rotor (far-wake filters in the symmetric block), below the
-#: near-wake decay roots (|mu| <= 0.985) that crowd the spectrum under them
-EXPLICIT_K = (280, 80)
 
 
 def eigen_modes(lin, f_max: float = 8.0, max_damping_ratio: float = 0.95,
-                zeta_cover: float = 0.02):
+                zeta_cover: float | None = None):
     """All modes of a :class:`~aeroelastic.stability.linear.Linearisation` up to ``f_max``
     (ground frame); returns ``(modes, all_eigenvalues)`` (the latter ground frame, 1/s).
-    Blocks above :data:`MAX_DENSE_EIGEN` states: the eigenvalues of largest modulus by ARPACK
-    on the explicit block, every mode with damping ratio below ``zeta_cover`` up to ``f_max``
-    at least (:func:`.harmonic.explicit_block_eigen`)."""
-    sym, cyc = _blocks(lin)
+    Blocks with near-wake states or above :data:`MAX_DENSE_EIGEN` states: every mode from
+    :data:`.shift_invert.F_MIN` to ``f_max`` with damping ratio between
+    ``-ZETA_UNSTABLE`` and ``zeta_cover`` (default :data:`.shift_invert.ZETA_COVER`) at least,
+    by shift-invert (:func:`.shift_invert.shift_invert_eigen`); ``lin.eigen_info`` says what
+    it did."""
+    from aeroelastic.stability import shift_invert as si
+
+    blocks = _blocks(lin)
     modes, eig_all = [], []
     lin.eigen_info = {}
-    for pattern, A in ((0, sym), (1, cyc)):
-        if A.shape[0] > MAX_DENSE_EIGEN:
-            from aeroelastic.stability.harmonic import explicit_block_eigen
-
-            mu, v, info = explicit_block_eigen(A, lin.dt, f_max, zeta_cover,
-                                               k=EXPLICIT_K[pattern])
+    for pattern, A in zip((0, 1), blocks):
+        structured = not isinstance(A, np.ndarray)
+        if structured or A.shape[0] > MAX_DENSE_EIGEN:
+            blk = A if structured else si.DenseBlock(A)
+            mu, v, info = si.shift_invert_eigen(
+                blk, lin.dt, f_max, frame_omega=lin.rotor_speed if pattern else None,
+                zeta_cover=si.ZETA_COVER if zeta_cover is None else zeta_cover)
             lin.eigen_info[f"n{pattern}"] = info
         else:
             mu, vr, live = _eig_reduced(A)
