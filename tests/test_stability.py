@@ -71,10 +71,29 @@ def test_matrix_free_modes_equal_the_dense_ones(small):
     assert all(b.converged for b in mf.blocks.values())
 
 
-def test_blocks_without_the_full_matrix_and_arpack_on_them(small, monkeypatch):
+def _region_modes(modes, f_max=8.0):
+    """The modes the shift-invert eigen-solution covers (:mod:`.shift_invert`), damping ratio < 0.2."""
+    from aeroelastic.stability import shift_invert as si
+
+    return [md for md in modes if si.F_MIN <= md.frequency_hz <= f_max
+            and md.frequency_rotating_hz >= si.F_MIN and -si.ZETA_UNSTABLE < md.damping_ratio < 0.2]
+
+
+def _same_modes(reference, other, rel):
+    """Every mode of ``reference`` in the covered region has one in ``other`` within ``rel``
+    of its eigenvalue, with the same label; returns how many were compared."""
+    covered = _region_modes(reference)
+    for md in covered:
+        o = min(other, key=lambda x: abs(x.eigenvalue - md.eigenvalue))
+        assert abs(o.eigenvalue - md.eigenvalue) < rel * abs(md.eigenvalue), (md, o)
+        assert o.label == md.label
+    return len(covered)
+
+
+def test_blocks_without_the_full_matrix_and_shift_invert_on_them(small, monkeypatch):
     """The blade-pattern blocks accumulated column by column (what an nw rotor needs) give
-    the full Jacobian's modes; ARPACK on the explicit blocks (for blocks too large for LAPACK)
-    gives the same modes in the range it covers."""
+    the full Jacobian's modes; shift-invert (for blocks too large for LAPACK) finds every mode
+    of the covered region (0.1-8 Hz, damping ratio -0.2..0.2) with the same eigenvalue to 1e-8."""
     from threadpoolctl import threadpool_limits
 
     import aeroelastic.stability.modes as modes_mod
@@ -84,17 +103,12 @@ def test_blocks_without_the_full_matrix_and_arpack_on_them(small, monkeypatch):
         lin = coupled_blocks(small["lz"], small["op"].state)
         dense, _ = modes_mod.eigen_modes(lin)
         monkeypatch.setattr(modes_mod, "MAX_DENSE_EIGEN", 100)
-        arpack, _ = modes_mod.eigen_modes(lin, zeta_cover=0.05)
+        shifted, _ = modes_mod.eigen_modes(lin)
     assert [md.label for md in dense] == [md.label for md in small["modes"]]
     for a, b in zip(dense, small["modes"]):
         assert abs(a.eigenvalue - b.eigenvalue) < 1e-9 * abs(b.eigenvalue)
-    dt = small["step"].dt
-    smallest = {int(k[1]): v["smallest_modulus"] for k, v in lin.eigen_info.items()}
-    covered = [md for md in dense if abs(np.exp(md.eigenvalue * dt)) > smallest[md.pattern]]
-    assert len(covered) >= 20
-    for md in covered:
-        other = min(arpack, key=lambda o: abs(o.eigenvalue - md.eigenvalue))
-        assert abs(other.eigenvalue - md.eigenvalue) < 1e-8 * abs(md.eigenvalue)
+    assert all(info["covered"] for info in lin.eigen_info.values())
+    assert _same_modes(dense, shifted, 1e-8) >= 15
 
 
 def test_rpm_range_and_bad_input():
@@ -381,3 +395,111 @@ def test_nw_least_damped_mode_grows_as_a_time_simulation(small_nw):
     r = cross_check(small_nw["step"], small_nw["lin"], md, seconds=4.0, amplitude=1e-4)
     assert r["sigma_fit"] == pytest.approx(md.eigenvalue.real, rel=1e-2)
     assert r["frequency_fit_hz"] == pytest.approx(md.frequency_hz, rel=1e-3)
+
+
+def test_nw_near_wake_columns_from_old_wake_induction(small_nw):
+    """The near-wake columns of the blocks from 4 ns coupled steps with an extra old-wake
+    induction (``NearWakeBlock``) against one coupled step per near-wake state (brute force):
+    the same blocks to the finite-difference noise of the brute-force columns, the same modes.
+    (The brute-force column of a state with a small decay is noise: its perturbation of the
+    old-wake induction, step x decay, lies below the near-wake iteration's tolerance.)"""
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability.linear import coupled_blocks
+    from aeroelastic.stability.modes import _eig_reduced, modes_from_eigenpairs
+
+    lin = small_nw["lin"]
+    with threadpool_limits(limits=1):
+        brute = coupled_blocks(small_nw["lz"], small_nw["op"].state, near_wake="columns")
+    for blk, B in zip(lin.blocks, brute.blocks):
+        F = blk.dense()
+        nw = blk.nw_index
+        assert np.array_equal(F[:, blk.rest_index], B[:, blk.rest_index])  # the same steps
+        strong = nw[blk.decay > 1e-2]
+        err = np.linalg.norm(F[:, strong] - B[:, strong], axis=0) / np.linalg.norm(B[:, strong], axis=0)
+        # (measured: median 1.4e-5, max 2.6e-3: the brute force's noise, ~ 1 / decay)
+        assert np.max(err) < 5e-3 and np.median(err) < 1e-4, (np.max(err), np.median(err))
+        x = np.random.default_rng(0).standard_normal(F.shape[0])
+        assert np.allclose(blk.matvec(x), F @ x, rtol=0, atol=1e-9 * np.abs(F).max())
+    # sharp: brute-force columns with 100 x the step, central, against the symmetric block
+    ch, step, ref = lin.chart, small_nw["step"], small_nw["op"].state
+    h = ch.step_sizes()
+    blk = lin.blocks[0]
+    F = blk.dense()
+    order = np.argsort(blk.decay)
+    order = order[blk.decay[order] > 1e-2]
+    m = ch.n_blade
+    for i in order[np.linspace(0, order.size - 1, 5).astype(int)]:
+        j = int(blk.nw_index[i])
+        out = []
+        for sgn in (1.0, -1.0):
+            x = np.zeros(ch.size)
+            x[j] = sgn * 100 * h[j]
+            out.append(ch.local(step.step(ch.state(x))))
+        y = (out[0] - out[1]) / (200 * h[j])
+        col = np.r_[y[:ch.nb * m].reshape(ch.nb, m).sum(axis=0), ch.nb * y[ch.nb * m:]]
+        assert np.linalg.norm(col - F[:, j]) < 1e-4 * np.linalg.norm(col), (j, blk.decay[i])
+    # modes: LAPACK on the dense brute-force blocks against shift-invert on the structured ones
+    ref = []
+    for pattern, B in enumerate(brute.blocks):
+        mu, vr, live = _eig_reduced(B.copy())
+        v = np.zeros((B.shape[0], mu.size), complex)
+        v[live] = vr
+        ref += modes_from_eigenpairs(lin.chart, lin.dt, lin.rotor_speed, pattern, mu, v)[0]
+    least = min(ref, key=lambda md: md.damping_ratio)
+    other = min(small_nw["modes"], key=lambda md: abs(md.eigenvalue - least.eigenvalue))
+    assert abs(other.eigenvalue - least.eigenvalue) < 1e-4 * abs(least.eigenvalue)
+    assert other.damping_ratio == pytest.approx(least.damping_ratio, abs=1e-5)
+    assert _same_modes(ref, small_nw["modes"], 1e-3) >= 15
+
+
+def test_nw_shift_invert_equals_lapack_on_the_same_blocks(small_nw):
+    """Shift-invert on the structured nw blocks (near-wake states eliminated exactly) against
+    LAPACK on the same blocks made dense: every mode of the covered region within 1e-8."""
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability.modes import _eig_reduced, modes_from_eigenpairs
+
+    lin = small_nw["lin"]
+    ref = []
+    with threadpool_limits(limits=1):
+        for pattern, blk in enumerate(lin.blocks):
+            mu, vr, live = _eig_reduced(blk.dense())
+            v = np.zeros((blk.shape[0], mu.size), complex)
+            v[live] = vr
+            ref += modes_from_eigenpairs(lin.chart, lin.dt, lin.rotor_speed, pattern, mu, v)[0]
+    assert all(info["covered"] for info in lin.eigen_info.values())
+    assert _same_modes(ref, small_nw["modes"], 1e-8) >= 15
+    for md in _region_modes(ref):
+        o = min(small_nw["modes"], key=lambda x: abs(x.eigenvalue - md.eigenvalue))
+        assert o.shares["flap"] == pytest.approx(md.shares["flap"], abs=1e-6)
+
+
+@pytest.mark.slow
+def test_base_bem_shift_invert_equals_lapack():
+    """Base NREL 5 MW rotor, bem, 18 rpm: shift-invert on the blocks finds every mode of the
+    covered region (damping ratio < 0.2, 0.1-8 Hz) that LAPACK finds, eigenvalues within 1e-8."""
+    import aeroelastic.stability.modes as modes_mod
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability import linear
+    from aeroelastic.stability.operating_point import find_operating_point
+
+    case = load_case(case_data_dir() / "runaway.toml", ["aero.model=bem"])
+    with threadpool_limits(limits=1):
+        step = linear.CoupledStep(case, RPM, 1.0)
+        try:
+            lz = linear.Linearizer(step)
+            op, _ = find_operating_point(step, RPM, linearizer=lz)
+            lin = linear.coupled_blocks(lz, op.state)
+            dense, _ = modes_mod.eigen_modes(lin)
+            old = modes_mod.MAX_DENSE_EIGEN
+            modes_mod.MAX_DENSE_EIGEN = 100
+            try:
+                shifted, _ = modes_mod.eigen_modes(lin)
+            finally:
+                modes_mod.MAX_DENSE_EIGEN = old
+        finally:
+            step.close()
+    assert all(info["covered"] for info in lin.eigen_info.values())
+    assert _same_modes(dense, shifted, 1e-8) >= 30

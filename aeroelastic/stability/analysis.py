@@ -64,12 +64,13 @@ METHODS = ("matrix-free", "dense")
 
 class StabilityAnalysis:
     """``method``: ``"dense"`` (the blade-pattern blocks column by column, one coupled step per
-    state of a blade: :func:`.linear.coupled_blocks`; all eigenvalues by LAPACK, or for blocks
-    of more than :data:`.modes.MAX_DENSE_EIGEN` states (``nw``) those of largest modulus by
-    ARPACK on the explicit block) or ``"matrix-free"`` (ARPACK with products by directional
-    finite differences of the coupled step: :mod:`.harmonic`; agrees with dense, but needs
-    more coupled steps than dense here: README); ``zeta_cover``: ARPACK finds every mode up to
-    ``f_max`` whose damping ratio is below it (at least)."""
+    state of a blade but the near-wake states, whose columns come from 4 ns steps:
+    :func:`.linear.coupled_blocks`; all eigenvalues by LAPACK, or for ``nw`` blocks and blocks
+    of more than :data:`.modes.MAX_DENSE_EIGEN` states every mode of the region 0.1 Hz-``f_max``,
+    damping ratio -0.2..``zeta_cover`` (0.2) by shift-invert: :mod:`.shift_invert`) or
+    ``"matrix-free"`` (ARPACK with products by directional finite differences of the coupled
+    step: :mod:`.harmonic`; agrees with dense, but needs more coupled steps than dense here:
+    README; ``zeta_cover`` 0.02: every mode up to ``f_max`` whose damping ratio is below it)."""
 
     def __init__(self, case: CaseConfig, f_max: float = 8.0, quiet: bool = False,
                  method: str = "dense", zeta_cover: float | None = None):
@@ -95,7 +96,9 @@ class StabilityAnalysis:
         self.step = CoupledStep(self.case, rpm, 1.0)
         self.linearizer = Linearizer(self.step)
 
-    def run(self, rpms) -> list[dict]:
+    def run(self, rpms, out_dir: Path | None = None) -> list[dict]:
+        """Every rotor speed of ``rpms``; with ``out_dir`` the outputs are written after each
+        one (a long ``nw`` curve stopped early keeps the speeds done)."""
         prev = None  # (state, wind, by-parts symmetric Jacobian, modes)
         next_family = 0
         k = None
@@ -139,6 +142,8 @@ class StabilityAnalysis:
                       + (f"{least.label} {least.frequency_hz:.3f} Hz {100 * least.damping_ratio:+.3f} %"
                          if least else "-") + f"  [{wall:.0f} s]")
             prev = (op.state, op.wind, lin_parts, modes)
+            if out_dir is not None:
+                self.write(out_dir)
         return self.points
 
     def close(self):
@@ -273,7 +278,7 @@ def run_stability(case: CaseConfig, rpms, out_dir: Path, f_max: float = 8.0,
                   quiet: bool = False, method: str = "dense") -> dict:
     an = StabilityAnalysis(case, f_max=f_max, quiet=quiet, method=method)
     try:
-        an.run(rpms)
+        an.run(rpms, out_dir)
     finally:
         an.close()
     return an.write(out_dir)

@@ -38,8 +38,10 @@ too. ARPACK then needs more products than the block has columns: small rotor bem
 products (k = 130 / 100) against 399 columns; small rotor nw 4002 + 3267 (k = 250) against 839
 columns (204 s against 16 s); base bem symmetric block alone 8001 products (k = 300, tol 1e-8:
 the finite-difference noise of the products slows the restarts) against 1426 columns. The
-``dense`` method (:func:`.linear.coupled_blocks`, ARPACK on the *explicit* blocks when they
-are too large for LAPACK: :func:`explicit_block_eigen`) is therefore the default.
+``dense`` method (:func:`.linear.coupled_blocks`; for blocks too large for LAPACK,
+shift-invert at a few shifts near the unit circle: :mod:`.shift_invert`) is therefore the
+default. (ARPACK for the largest ``|mu|`` on the *explicit* ``nw`` block, which the dense
+method used before, did not finish in 20 min on the base rotor: the crowd again.)
 """
 from __future__ import annotations
 
@@ -236,37 +238,3 @@ def matrix_free_modes(step, linearizer, reference, f_max: float = 8.0, *, k=None
     modes.sort(key=lambda md: md.frequency_hz)
     lin.wall_time = time.perf_counter() - tic
     return modes, np.array(eig_all), lin
-
-
-def explicit_block_eigen(A: np.ndarray, dt: float, f_max: float, zeta_cover: float,
-                         k: int = 150, max_k: int = 1500, tol: float = 1e-10):
-    """Eigenvalues of largest modulus of an explicit block (ARPACK, products by the matrix):
-    ``k`` grows by 1.6x until the smallest modulus is below :func:`cover_modulus`. Returns
-    ``(mu, vectors, info)``."""
-    tic = time.perf_counter()
-    d = A.shape[0]
-    target = cover_modulus(dt, f_max, zeta_cover)
-    count = [0]
-
-    def mv(x):
-        count[0] += 1
-        return A @ x
-
-    op = spla.LinearOperator(A.shape, matvec=mv, dtype=A.dtype)
-    v0 = np.random.default_rng(0).standard_normal(d)
-    grown = False
-    while True:
-        k = int(min(k, d - 2))
-        ncv = int(min(d, max(2 * k + 1, k + 100)))
-        try:
-            mu, z = spla.eigs(op, k=k, ncv=ncv, which="LM", tol=tol, v0=v0, maxiter=100 * d)
-            converged = True
-        except spla.ArpackNoConvergence as exc:
-            mu, z, converged = exc.eigenvalues, exc.eigenvectors, False
-        smallest = float(np.min(np.abs(mu))) if mu.size else 1.0
-        if smallest <= target or k >= min(max_k, d - 2) or grown:
-            break
-        k, grown = int(1.6 * k), True  # once: below lies the crowd of near-wake roots
-    return mu, z, {"k": k, "ncv": ncv, "products": count[0], "smallest_modulus": smallest,
-                   "converged": converged, "complete_below_damping_ratio_at_f_max":
-                       complete_below(smallest, dt, f_max), "wall_time_s": time.perf_counter() - tic}

@@ -26,7 +26,8 @@ Jacobian
 ``coupled_jacobian``: finite differences of whole coupled steps, columns of blade 0 and of the
 collective states only (the circulant structure gives the others); ``coupled_blocks``: the same
 columns accumulated straight into the blade-pattern blocks (no full matrix: an ``nw`` rotor has
-~8000 states per blade). This is the one the modes come from (the matrix-free alternative,
+~8000 states per blade, 6560 of them near-wake, whose columns come from 4 ns coupled steps:
+below). This is the one the modes come from (the matrix-free alternative,
 ARPACK on coupled-step products, is :mod:`.harmonic`): a time simulation started from the least damped eigenvector of the small test rotor
 grows at sigma = 0.2973 1/s at 2.5349 Hz (blade frame) against 0.2977 / 2.5349 from it.
 
@@ -42,10 +43,30 @@ model stepped from ``a`` at the end kinematics; node loads by the coupling's lum
 rotor), ``L_*`` by central differences of aero-only evaluations. It is not exact: the coupled
 step evaluates the far wake once, with the kinematics of the first Newton iterate
 (``RotorAero._far_wake_step``), the parts evaluate it at the converged state; on the small test
-rotor its critical eigenvalue is off by 12 % in sigma (0.333 against 0.298 1/s). Near-wake
-states enter a step only through their decayed values: the column of ``xy[c, t, b, s, v]`` is
-``decay[t, b, s, v]`` times the response to an extra induction ``w_old[c, b, s]``, plus its own
-decayed value (``NearWake.decay_factors``), so 2 x ns evaluations give all 4 ns nv columns of a blade.
+rotor its critical eigenvalue is off by 12 % in sigma (0.333 against 0.298 1/s).
+
+Near-wake states
+----------------
+The states ``xy[c, t, b, s, v]`` (component, exponential term, blade, section, vortex) enter a
+step only through their decayed values (``NearWake.decay_factors``): ``decayed = xy * decay`` is the
+new state plus the new elements, and the old-wake induction ``w_old[c, b, s] = sum_{t, v}
+decayed[c, t, b, s, v]`` (a plain sum for the tangential component too: the tan phi weight is
+the new elements', ``_commit_kernel``) is added to the induction of every iteration. The decay
+``exp(-dbeta / Phi f)`` depends on the wake geometry (``dbeta``, ``tan phi``, the convection
+factor ``f(tan phi)``), which the first circulation evaluation fixes from the previous step's
+induction (``w_near_axial``/``w_near_tangential``, states of their own) and the kinematics,
+never from ``xy``; nothing else reads ``xy`` (the far wake takes ``w_near_axial``). So the
+column of ``xy[c, t, b, s, v]`` is exactly ``decay[t, b, s, v]`` times the response to an extra
+``w_old[c, b, s]``, plus its own decayed value: 2 ns steps give a blade's 4 ns nv columns (the
+by-parts Jacobian's aero evaluations, and :func:`coupled_blocks` with whole coupled steps:
+:class:`NearWakeBlock`). Against one coupled step per state (small test rotor, 10 sections):
+the near-wake columns agree to a median 4e-6 (99 % of them within 7e-4); the worst, 100 %,
+is a state with decay 1.8e-7, whose brute-force column is noise: its perturbation of
+``w_old``, step x decay = 3e-13 m/s, lies below the near-wake iteration's tolerance (its
+acceleration rows are 9.6e-5 at the step, 2.7e-9 at 100 steps, 1.2e-9 by injection); a
+column of decay 0.25 agrees to 3e-4 at the step, 1e-6 at 1e4 steps. The extra induction is
+therefore 100 states' steps (central differences), made by the state of each (c, s) that
+decays least, perturbed by it over its decay (its own decayed value taken off).
 
 Eigenvalues
 -----------
@@ -583,43 +604,6 @@ def near_wake_chart_indices(ch: StateChart) -> np.ndarray | None:
     return ch.segments()["aero"].start + sl.start + np.arange(c * T * ns * nv).reshape(c, T, ns, nv)
 
 
-class _OldWakeInduction:
-    """Context: every near-wake kernel of the coupled step gets an extra old-wake induction
-    ``dw`` on ``w_old[c, 0, s]`` (what a perturbation of the states of blade 0, section s,
-    component c does to a step, divided by their decay: module docstring). Also records the
-    decay factors of the last kernel (the committed, converged evaluation)."""
-
-    def __init__(self, step: CoupledStep, c: int | None = None, s: int | None = None,
-                 dw: float = 0.0):
-        self.nw = step.rotor.aero.near_wake
-        self.c, self.s, self.dw = c, s, dw
-        self.args = None
-
-    def __enter__(self):
-        orig = self.nw._kernel
-
-        def kernel(state, dbeta, tan_phi):
-            kern = orig(state, dbeta, tan_phi)
-            if self.c is not None:
-                kern.w_old[self.c, 0, self.s] += self.dw
-            self.args = (np.array(dbeta), np.array(tan_phi))
-            return kern
-
-        self.nw._kernel = kernel
-        return self
-
-    def __exit__(self, *exc):
-        del self.nw._kernel  # back to the class method
-
-    def decay(self) -> np.ndarray:
-        """``decay[T, nb, ns, nv]`` of the last kernel call (from a unit state)."""
-        from aeroelastic.aero.near_wake import NearWakeState
-
-        nw = self.nw
-        ones = NearWakeState(np.ones((2, nw.n_terms, nw.n_blades, nw.ns, nw.nv)))
-        return type(nw)._kernel(nw, ones, *self.args).decayed[0]
-
-
 @dataclass
 class NearWakeBlock:
     """A blade-pattern block whose near-wake columns are not stored: the column of the state
@@ -704,7 +688,7 @@ def coupled_blocks(lz: Linearizer, reference: RotorState,
     full matrix: ``sym = [[sum_k C_k, J_0c], [nb J_c0, J_cc]]``, ``cyc = sum_k C_k w^-k``.
 
     Near-wake states (``nw``: 6560 of a blade's ~8000 states): ``near_wake = "induction"``
-    (default) gives their columns from ``2 ns`` coupled steps with an extra old-wake induction
+    (default) gives their columns from ``4 ns`` coupled steps with an extra old-wake induction
     ``w_old[c, 0, s]`` (:class:`NearWakeBlock`; exact, module docstring); ``"columns"`` takes
     one coupled step per state like every other column (dense blocks)."""
     if near_wake not in ("induction", "columns"):
@@ -716,12 +700,10 @@ def coupled_blocks(lz: Linearizer, reference: RotorState,
     h = ch.step_sizes()
     nw_idx = near_wake_chart_indices(ch) if near_wake == "induction" else None
     w = np.exp(-2j * np.pi * np.arange(nb) / nb)
-    if nw_idx is not None:
-        with _OldWakeInduction(st) as spy:
-            base = ch.local(st.step(reference))
-        decay4 = spy.decay()[:, 0]  # [T, ns, nv] of blade 0 (the axial and tangential alike)
-    else:
-        base = ch.local(st.step(reference))
+    base = ch.local(st.step(reference))
+    if nw_idx is not None:  # the decay of the step's (last, converged) near-wake solution
+        nw = st.rotor.aero.near_wake
+        decay4 = nw.decay_factors(*nw.step_geometry(nb))[:, 0]  # [T, ns, nv], blade 0
     cols = np.r_[np.arange(m), nb * m + np.arange(c)]
     if nw_idx is not None:
         cols = cols[~np.isin(cols, nw_idx)]
@@ -755,11 +737,19 @@ def coupled_blocks(lz: Linearizer, reference: RotorState,
     Uc = np.empty((m, n_groups), complex)
     for cc in range(2):
         for s in range(ns):
+            # the extra old-wake induction hw by the state of this group that decays least,
+            # perturbed by hw / decay; its own decayed value (hw) taken off
+            t, v = np.unravel_index(np.argmax(decay4[:, s, :]), (T, nv))
+            j = int(nw_idx[cc, t, s, v])
+            size = hw / float(decay4[t, s, v])
             out = []
             for sgn in (1.0, -1.0):
-                with _OldWakeInduction(st, cc, s, sgn * hw):
-                    out.append(ch.local(st.step(reference)))
-            Us[:, cc * ns + s], Uc[:, cc * ns + s] = project((out[0] - out[1]) / (2 * hw))
+                x = np.zeros(ch.size)
+                x[j] = sgn * size
+                out.append(ch.local(st.step(ch.state(x))))
+            y = (out[0] - out[1]) / (2 * hw)
+            y[j] -= 1.0
+            Us[:, cc * ns + s], Uc[:, cc * ns + s] = project(y)
     counts["coupled_steps"] += 2 * n_groups
     index = nw_idx.ravel()
     group = np.broadcast_to((np.arange(2)[:, None] * ns + np.arange(ns)[None, :])[:, None, :, None],
