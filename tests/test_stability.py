@@ -421,7 +421,8 @@ def test_nw_near_wake_columns_from_old_wake_induction(small_nw):
         assert np.max(err) < 5e-3 and np.median(err) < 1e-4, (np.max(err), np.median(err))
         x = np.random.default_rng(0).standard_normal(F.shape[0])
         assert np.allclose(blk.matvec(x), F @ x, rtol=0, atol=1e-9 * np.abs(F).max())
-    # sharp: brute-force columns with 100 x the step, central, against the symmetric block
+    # sharp: brute-force columns, central, whose perturbation of the old-wake induction is the
+    # injected one (100 steps / decay), against the symmetric block
     ch, step, ref = lin.chart, small_nw["step"], small_nw["op"].state
     h = ch.step_sizes()
     blk = lin.blocks[0]
@@ -431,12 +432,13 @@ def test_nw_near_wake_columns_from_old_wake_induction(small_nw):
     m = ch.n_blade
     for i in order[np.linspace(0, order.size - 1, 5).astype(int)]:
         j = int(blk.nw_index[i])
+        size = 100 * h[j] / blk.decay[i]
         out = []
         for sgn in (1.0, -1.0):
             x = np.zeros(ch.size)
-            x[j] = sgn * 100 * h[j]
+            x[j] = sgn * size
             out.append(ch.local(step.step(ch.state(x))))
-        y = (out[0] - out[1]) / (200 * h[j])
+        y = (out[0] - out[1]) / (2 * size)
         col = np.r_[y[:ch.nb * m].reshape(ch.nb, m).sum(axis=0), ch.nb * y[ch.nb * m:]]
         assert np.linalg.norm(col - F[:, j]) < 1e-4 * np.linalg.norm(col), (j, blk.decay[i])
     # modes: LAPACK on the dense brute-force blocks against shift-invert on the structured ones

@@ -635,16 +635,20 @@ class NearWakeBlock:
         out[self.nw_index, self.nw_index] += self.decay
         return out
 
-    def _weighted(self, x_nw):
-        """``z[g] = sum_{j in g} decay_j x_j`` (the extra old-wake induction of ``x``)."""
-        z = np.zeros((self.response.shape[1],) + x_nw.shape[1:], np.result_type(x_nw, float))
-        np.add.at(z, self.group, self.decay.reshape((-1,) + (1,) * (x_nw.ndim - 1)) * x_nw)
-        return z
+    def _weights(self, scale=None):
+        """Sparse ``P[g, j] = decay_j scale_j`` for the states ``j`` of group ``g``."""
+        import scipy.sparse as sp
+
+        w = self.decay if scale is None else self.decay * scale
+        return sp.csr_matrix((w, (self.group, np.arange(self.group.size))),
+                             shape=(self.response.shape[1], self.group.size))
 
     def matvec(self, x: np.ndarray) -> np.ndarray:
         """``A x`` (``x`` a vector or ``[n, k]``)."""
+        if getattr(self, "_P", None) is None:
+            self._P = self._weights()
         xn = x[self.nw_index]
-        y = self.rest @ x[self.rest_index] + self.response @ self._weighted(xn)
+        y = _mul(self.rest, x[self.rest_index]) + _mul(self.response, self._P @ xn)
         y[self.nw_index] += self.decay.reshape((-1,) + (1,) * (x.ndim - 1)) * xn
         return y
 
@@ -657,29 +661,33 @@ class NearWakeBlock:
         A = self.rest[R].astype(complex)
         A[np.arange(nR), np.arange(nR)] -= mu0
         inv = 1.0 / (self.decay - mu0)  # d real, mu0 off the real axis
-        # W = P diag(inv): row g sums its states' decay_j inv_j
-        wv = self.decay * inv
-
-        def W(Y):  # [n_nw, k] -> [G, k]
-            out = np.zeros((G,) + Y.shape[1:], complex)
-            np.add.at(out, self.group, wv.reshape((-1,) + (1,) * (Y.ndim - 1)) * Y)
-            return out
-
-        C = self.rest[N]
-        UR, UN = self.response[R], self.response[N]
-        K = np.block([[A, UR], [W(C), np.eye(G) + W(UN)]])
-        lu = sla.lu_factor(K, check_finite=False)
+        W = self._weights(inv)  # [G, n_nw]: the old-wake induction of (diag(d) - mu0)^-1 b_N
+        if getattr(self, "_parts", None) is None:  # the same for every shift
+            self._parts = (np.ascontiguousarray(self.rest[N]), self.response[R], self.response[N])
+        C, UR, UN = self._parts
+        K = np.block([[A, UR], [np.asarray(W @ C), np.eye(G) + W @ UN]])
+        lu = sla.lu_factor(K, overwrite_a=True, check_finite=False)
 
         def solve(b):
             b = np.asarray(b, complex)
-            sol = sla.lu_solve(lu, np.r_[b[R], W(b[N])], check_finite=False)
+            sol = sla.lu_solve(lu, np.r_[b[R], W @ b[N]], check_finite=False)
             xR, z = sol[:nR], sol[nR:]
             x = np.empty(self.shape[0], complex)
             x[R] = xR
-            x[N] = (b[N] - C @ xR - UN @ z) * inv
+            x[N] = (b[N] - _mul(C, xR) - _mul(UN, z)) * inv
             return x
 
         return solve
+
+
+def _mul(A, X):
+    """``A @ X`` without casting a real ``A`` to complex (numpy would copy it every time): one
+    pass over ``A`` with the real and imaginary parts as columns."""
+    if np.isrealobj(A) and np.iscomplexobj(X):
+        Xc = np.ascontiguousarray(X, complex)
+        flat = Xc.view(np.float64).reshape(X.shape[0], -1)  # [re, im] interleaved
+        return np.ascontiguousarray(A @ flat).view(complex).reshape((A.shape[0],) + X.shape[1:])
+    return A @ X
 
 
 def coupled_blocks(lz: Linearizer, reference: RotorState,

@@ -90,20 +90,20 @@ def arnoldi(solve, v0: np.ndarray, size: int):
     """Arnoldi with full re-orthogonalisation: ``S Q[:, :m] = Q[:, :m+1] H`` for the operator
     ``solve``; returns ``(Q, H)`` (shorter if an invariant subspace was found)."""
     n = v0.size
-    Q = np.zeros((n, size + 1), complex)
+    V = np.zeros((size + 1, n), complex)  # basis vectors as rows (contiguous)
     H = np.zeros((size + 1, size), complex)
-    Q[:, 0] = v0 / np.linalg.norm(v0)
+    V[0] = v0 / np.linalg.norm(v0)
     for j in range(size):
-        w = solve(Q[:, j])
+        w = solve(V[j])
         for _ in range(2):  # classical Gram-Schmidt, twice
-            c = Q[:, :j + 1].conj().T @ w
-            w = w - Q[:, :j + 1] @ c
+            c = V[:j + 1].conj() @ w
+            w = w - c @ V[:j + 1]
             H[:j + 1, j] += c
         H[j + 1, j] = np.linalg.norm(w)
         if H[j + 1, j] <= 1e-14 * np.abs(H[:j + 2, j]).max():
-            return Q[:, :j + 1], H[:j + 1, :j + 1]
-        Q[:, j + 1] = w / H[j + 1, j]
-    return Q, H
+            return V[:j + 1].T, H[:j + 1, :j + 1]
+        V[j + 1] = w / H[j + 1, j]
+    return V.T, H
 
 
 def shift_invert_eigen(block, dt: float, f_max: float, *, frame_omega: float | None = None,
