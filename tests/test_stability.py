@@ -422,7 +422,7 @@ def test_nw_near_wake_columns_from_old_wake_induction(small_nw):
         x = np.random.default_rng(0).standard_normal(F.shape[0])
         assert np.allclose(blk.matvec(x), F @ x, rtol=0, atol=1e-9 * np.abs(F).max())
     # sharp: brute-force columns, central, whose perturbation of the old-wake induction is the
-    # injected one (100 steps / decay), against the symmetric block
+    # extra one (100 steps / decay), against the symmetric block
     ch, step, ref = lin.chart, small_nw["step"], small_nw["op"].state
     h = ch.step_sizes()
     blk = lin.blocks[0]
