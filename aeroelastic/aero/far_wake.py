@@ -846,7 +846,8 @@ def _annular_step_kernel(ct, phi, v, dT, w, cq, omega_grid, k_prev, u_fast, u_sl
     s1, s2 = loading_scales(rotor_radius, v_mean, a_mean, hawc2_inflow)
     taus = grid_out[4:6]
     adapted = grid_out[6]
-    adapted[:] = adapted_prev
+    for s in range(ns):  # (loops: slice assignment compiles its error message, seconds)
+        adapted[s] = adapted_prev[s]
     if adapt:
         adapted_qs = _adapted_weight_kernel(a_ref, a_fw, default_fast)
     fast = np.full(ns, default_fast)
@@ -877,6 +878,8 @@ def _annular_step_kernel(ct, phi, v, dT, w, cq, omega_grid, k_prev, u_fast, u_sl
             blade_out[3, b, s] = a_ref[s]
             blade_out[4, b, s] = a_fw[s]
             blade_out[6, b, s] = fast[s]
-    blade_out[2] = k_sec
-    k_blade_out[:] = k_blade
+    for b in range(nb):
+        k_blade_out[b] = k_blade[b]
+        for s in range(ns):
+            blade_out[2, b, s] = k_sec[b, s]
     return a_mean, power

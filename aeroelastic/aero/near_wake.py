@@ -473,6 +473,15 @@ def _relax_kernel(w, new, gain):
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
+def copy_rows(src, dst):
+    """``dst[:, :] = src`` for 2-D arrays of one shape (a loop: numba's slice assignment
+    compiles its broadcast error message, seconds of compile time)."""
+    for i in range(src.shape[0]):
+        for j in range(src.shape[1]):
+            dst[i, j] = src[i, j]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
 def _geometry_kernel(xy, dbeta, tan_phi, geometry, buffers):
     """Everything of one step that depends on the wake geometry ``dbeta``, ``tan_phi[nb, nv]``
     only (see :class:`NearWakeBuffers`): convection factor (if on), decayed old states and
@@ -486,7 +495,7 @@ def _geometry_kernel(xy, dbeta, tan_phi, geometry, buffers):
                            neg_half_pi_over_phi_geo, inv_root_correction, work)
     _step_kernel(xy, dbeta, tan_phi, neg_inv_phi, neg_d, convection, f, integrated, trail_r,
                  inv_4pi_h, h2, amp, decayed, k, k2, w_old, work)
-    tan[:] = tan_phi
+    copy_rows(tan_phi, tan)
 
 
 #: Status of :func:`advance_kernel`: iterate on, converged, stopped at ``max_iterations``.
@@ -506,8 +515,8 @@ def advance_kernel(iteration, gamma, dbeta, tan_phi, xy, geometry, solver, buffe
     iterate, per_iteration, tolerance, max_iterations, gain = solver
     if iteration == 0:  # the step's wake geometry (kept for NearWake.step_geometry)
         first_geometry = buffers[8]
-        first_geometry[0] = dbeta
-        first_geometry[1] = tan_phi
+        copy_rows(dbeta, first_geometry[0])
+        copy_rows(tan_phi, first_geometry[1])
     if iteration == 0 or per_iteration:
         _geometry_kernel(xy, dbeta, tan_phi, geometry, buffers)
     k2, w_old, dg = buffers[2], buffers[3], buffers[5]

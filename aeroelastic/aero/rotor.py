@@ -41,6 +41,7 @@ from aeroelastic.aero.near_wake import (
     NearWake,
     NearWakeOptions,
     NearWakeState,
+    copy_rows,
     advance_kernel,
     commit_kernel,
 )
@@ -387,8 +388,8 @@ def _near_wake_kernel(basis, u_ax, u_t, w_ax_start, w_t_start, w, polar_table, c
     induction ``(w_ax_start, w_t_start)`` (trial induction in ``w[2, nb, ns]``), then the new
     near-wake state (:func:`near_wake.commit_kernel`). Returns ``(iterations, status)``; the
     outputs of the last evaluation stay in the arrays."""
-    w[0] = w_ax_start
-    w[1] = w_t_start
+    copy_rows(w_ax_start, w[0])
+    copy_rows(w_t_start, w[1])
     lut, angle_offset, alpha_step, n_cells = polar_table
     iterations, status = 0, ITERATING
     while status == ITERATING:
