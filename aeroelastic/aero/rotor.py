@@ -183,7 +183,7 @@ class RotorAero:
                 basis, u_ax, u_t, state.w_near_axial, state.w_near_tangential, w,
                 self.blade.polars.table, self.blade.chord,
                 circ.x.reshape(-1, 3), circ.gamma_qs, self.circulation._two_over_chord, dt,
-                self._trail_below, self._trail_weights, self.blade.radius_trail, nw_state.xy,
+                self._trail_below, self._trail_weights, self.near_wake.trail_r, nw_state.xy,
                 nw.kernel_constants, nw.solver(relaxation), buffers, new, tri_iter, gamma_dyn,
                 dbeta, tan_phi, gamma_qs)
             w_ax, w_t, nw_state = new[0], new[1], NearWakeState(buffers[0])
@@ -233,7 +233,7 @@ class RotorAero:
             w_near_axial=w_ax,
             w_near_tangential=w_t,
             circulation=gamma,
-            coupling_factor=np.asarray(fw_out.coupling_factor, float) * np.ones(self.n_blades),
+            coupling_factor=np.array(fw_out.coupling_factor, dtype=float),  # [nb], a copy
             iterations=iterations,
         )
         new_state = RotorAeroState(
@@ -308,8 +308,9 @@ class RotorAero:
         + torsion, from chord . axis = sin(theta)). (numpy's sums: a pitch ramp can hit the
         update threshold to the last bit, so their rounding is part of the result.)
         """
-        theta = math.atan2(float(basis[4].sum()), -float(basis[6].sum()))  # TriangleBasis rows
-        omega, wind = abs(float(kin.omega)), float(v_inf.sum()) / v_inf.size
+        total = np.add.reduce  # = ndarray.sum (the same pairwise summation), without its wrapper
+        theta = math.atan2(float(total(basis[4], axis=None)), -float(total(basis[6], axis=None)))
+        omega, wind = abs(float(kin.omega)), float(total(v_inf, axis=None)) / v_inf.size
         ref = state.relaxation_reference.tolist()
         opts = self.options
         if state.started and math.isfinite(ref[0] + ref[1] + ref[2]):  # scalars: cheap here
