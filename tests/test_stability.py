@@ -405,7 +405,7 @@ def test_nw_near_wake_columns_from_old_wake_induction(small_nw):
     old-wake induction, step x decay, lies below the near-wake iteration's tolerance.)"""
     from threadpoolctl import threadpool_limits
 
-    from aeroelastic.stability.linear import coupled_blocks
+    from aeroelastic.stability.linear import central_step_difference, coupled_blocks
     from aeroelastic.stability.modes import _eig_reduced, modes_from_eigenpairs
 
     lin = small_nw["lin"]
@@ -432,13 +432,7 @@ def test_nw_near_wake_columns_from_old_wake_induction(small_nw):
     m = ch.n_blade
     for i in order[np.linspace(0, order.size - 1, 5).astype(int)]:
         j = int(blk.nw_index[i])
-        size = 100 * h[j] / blk.decay[i]
-        out = []
-        for sgn in (1.0, -1.0):
-            x = np.zeros(ch.size)
-            x[j] = sgn * size
-            out.append(ch.local(step.step(ch.state(x))))
-        y = (out[0] - out[1]) / (2 * size)
+        y = central_step_difference(step, ch, j, 100 * h[j] / blk.decay[i])
         col = np.r_[y[:ch.nb * m].reshape(ch.nb, m).sum(axis=0), ch.nb * y[ch.nb * m:]]
         assert np.linalg.norm(col - F[:, j]) < 1e-4 * np.linalg.norm(col), (j, blk.decay[i])
     # modes: LAPACK on the dense brute-force blocks against shift-invert on the structured ones

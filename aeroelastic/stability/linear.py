@@ -572,6 +572,17 @@ def _near_wake_decay(step: CoupledStep, ref: RotorState) -> np.ndarray:
     return nw.decay_factors(*nw.step_geometry(ref.aero.near_wake.xy.shape[2]))
 
 
+def central_step_difference(step: CoupledStep, ch: StateChart, j: int, size: float) -> np.ndarray:
+    """``(P(x + size e_j) - P(x - size e_j)) / (2 size)``: central difference of the coupled
+    step along chart coordinate ``j`` (chart-local result)."""
+    out = []
+    for sgn in (1.0, -1.0):
+        x = np.zeros(ch.size)
+        x[j] = sgn * size
+        out.append(ch.local(step.step(ch.state(x))))
+    return (out[0] - out[1]) / (2.0 * size)
+
+
 def coupled_jacobian(lz: Linearizer, reference: RotorState) -> Linearisation:
     """The Jacobian by finite differences of whole coupled steps (blade-0 and collective
     columns, the others by the circulant structure): the reference for :meth:`Linearizer.
@@ -750,12 +761,7 @@ def coupled_blocks(lz: Linearizer, reference: RotorState,
             t, v = np.unravel_index(np.argmax(decay4[:, s, :]), (T, nv))
             j = int(nw_idx[cc, t, s, v])
             size = hw / float(decay4[t, s, v])
-            out = []
-            for sgn in (1.0, -1.0):
-                x = np.zeros(ch.size)
-                x[j] = sgn * size
-                out.append(ch.local(st.step(ch.state(x))))
-            y = (out[0] - out[1]) / (2 * hw)
+            y = central_step_difference(st, ch, j, size) * (size / hw)
             y[j] -= 1.0
             Us[:, cc * ns + s], Uc[:, cc * ns + s] = project(y)
     counts["coupled_steps"] += 2 * n_groups
