@@ -299,9 +299,9 @@ def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1
     of the growing one. Fit range: the windows leading into the first one at or above ``hi``
     [m], back to where the amplitude falls below ``floor_factor`` times its floor after
     ``startup`` (the minimum of its 5.5 s running median: the noise floor, or the turn from a
-    decaying transient to the growth), and never below ``lo``. None if that range holds fewer than ``min_windows`` windows or less than
-    3 e-foldings of growth. The windows bias the result by ~0.2 % (an exponential's rms over
-    0.5 s; measured on a synthetic case)."""
+    decaying transient to the growth), and never below ``lo``. None if that range holds fewer
+    than ``min_windows`` windows or less than 3 e-foldings of growth. The windows bias the
+    result by ~0.2 % (an exponential's rms over 0.5 s; measured on a synthetic case)."""
     t = np.asarray(time, float)
     om = np.asarray(rotor_speed, float)
     y = np.asarray(signals, float).reshape(t.size, -1)
