@@ -114,15 +114,14 @@ class RotorAero:
         # below and above each trailing point [nv]
         self._trail_below, self._trail_weights = _interpolation_weights(blade.span_calc, blade.span_trail)
         self._fw_cache = None
-        # work arrays of the near-wake iteration: trial induction, gamma_dyn, dbeta, tan phi,
-        # velocity triangle
-        nv = blade.radius_trail.size
         # per-step work arrays: rotor frame (radius, tangential), packed TriangleBasis, v_inf;
         # quasi-steady cl, cd at the final triangle
-        nb = self.n_blades
         self._kinematics_buffers = (np.empty(self.shape), np.empty(self.shape + (3,)),
                                     np.empty((8,) + self.shape), np.empty(self.shape))
         self._coefficients_qs = np.empty((2,) + self.shape)
+        # work arrays of the near-wake iteration: trial induction, gamma_dyn, dbeta, tan phi,
+        # velocity triangle
+        nv = blade.radius_trail.size
         self._iteration_buffers = (np.empty((2,) + self.shape), np.empty(self.shape),
                                    np.empty((self.n_blades, nv)),
                                    np.empty((self.n_blades, nv)), np.empty((7,) + self.shape))
