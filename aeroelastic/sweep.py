@@ -13,6 +13,8 @@ A sweep file (TOML) names a base case file and the case keys to vary::
     [[cases]]
     "aero.model" = "bem"
     name = "my-case"                       # optional case name
+    stability = { rpm = "17:22:1" }        # optional, analysis = "stability": this entry's
+                                           # own [stability] keys (rpm, f_max)
     [cluster]                              # defaults of the CLI flags
     workers = 2                            # local cluster: single-threaded worker processes
     slurm = false                          # dask-jobqueue SLURMCluster
@@ -340,18 +342,22 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
         for i, entry in enumerate(spec.cases):
             entry = dict(entry)
             cname = entry.pop("name", "")
+            stab_of_entry = entry.pop("stability", None)
+            if stab_of_entry is not None and not isinstance(stab_of_entry, dict):
+                raise SweepError(f"{src} [[cases]] #{i + 1}: stability must be a table "
+                                 "(rpm, f_max)")
             if not isinstance(cname, str) or (cname and _SAFE.search(cname)):
                 raise SweepError(f"{src} [[cases]] #{i + 1}: name must be a filesystem-safe "
                                  f"string (letters, digits, ._=+-), got {cname!r}")
             vals = _flatten(entry)
             for k, _ in vals:
                 _check_case_key(k, f"{src} [[cases]] #{i + 1}")
-            listed.append((cname, vals))
+            listed.append((cname, vals, stab_of_entry or {}))
     if not axes and not listed:
         raise SweepError(f"{src}: no cases: give [axes] (a grid) or [[cases]] (a list)")
 
     axis_keys = [k for k, _ in axes]
-    for _, vals in listed:
+    for _, vals, _ in listed:
         for k, _ in vals:
             if k in axis_keys and any(k == a for a, _ in axes):
                 raise SweepError(f"{src}: key '{k}' is both in [axes] and in [[cases]]")
@@ -364,9 +370,11 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
 
     grid = [list(zip([k for k, _ in axes], combo)) for combo in
             itertools.product(*[v for _, v in axes])] if axes else [[]]
-    entries = [(n, v) for n, v in listed] if listed else [("", [])]
+    entries = [(i, n, v) for i, (n, v, _) in enumerate(listed)] if listed else [(None, "", [])]
     generated = []
-    for (cname, lvals), gvals in itertools.product(entries, grid):
+    entry_of_case = []  # index into listed (its own [stability] table), or None
+    for (i_entry, cname, lvals), gvals in itertools.product(entries, grid):
+        entry_of_case.append(i_entry)
         values = lvals + gvals
         where = f"{src} [[cases]]" if lvals else f"{src} [axes]"
         table = apply_overrides(base_table, values)
@@ -387,29 +395,42 @@ def load_sweep(path: str | Path, overrides: list[str] | None = None) -> Sweep:
 
     if spec.analysis not in ("runaway", "stability"):
         raise SweepError(f"{src}: analysis must be 'runaway' or 'stability', got {spec.analysis!r}")
-    stab = dict(spec.stability or {})
-    unknown = set(stab) - {"rpm", "f_max"}
+    rpm, f_max = _stability_options(spec.stability or {}, f"{src} [stability]", spec.analysis,
+                                    ("14:26:0.5", 8.0))
+    per_entry = [_stability_options(st, f"{src} [[cases]] #{i + 1} stability", spec.analysis,
+                                    (rpm, f_max)) for i, (_, _, st) in enumerate(listed)]
+    cases = []
+    for name, (_, values, case), i_entry in zip(names, generated, entry_of_case):
+        c_rpm, c_fmax = (rpm, f_max) if i_entry is None else per_entry[i_entry]
+        case = dataclasses.replace(case, name=name)
+        given = dict(values)
+        cols = tuple((k, given[k] if k in given else _lookup(to_table(case), k)) for k in axis_keys)
+        cases.append(SweepCase(name=name, columns=cols, case=case, analysis=spec.analysis,
+                               rpm=c_rpm, f_max=c_fmax))
+    return Sweep(path=path, name=spec.name or path.stem, axis_keys=tuple(axis_keys),
+                 cases=tuple(cases), cluster=spec.cluster, overrides=tuple(overrides or ()),
+                 text=text, base_path=base_path, analysis=spec.analysis)
+
+
+def _stability_options(table: dict, where: str, analysis: str,
+                       default: tuple[str, float]) -> tuple[str, float]:
+    """``rpm`` and ``f_max`` of a ``[stability]`` table (the sweep's, or one ``[[cases]]``
+    entry's on top of it), checked."""
+    unknown = set(table) - {"rpm", "f_max"}
     if unknown:
-        raise SweepError(f"{src} [stability]: unknown keys {sorted(unknown)} (rpm, f_max)")
-    rpm = str(stab.get("rpm", "14:26:0.5"))
-    f_max = float(stab.get("f_max", 8.0))
-    if spec.analysis == "stability":
+        raise SweepError(f"{where}: unknown keys {sorted(unknown)} (rpm, f_max)")
+    if table and analysis != "stability":
+        raise SweepError(f"{where}: only with analysis = \"stability\"")
+    rpm = str(table.get("rpm", default[0]))
+    f_max = float(table.get("f_max", default[1]))
+    if analysis == "stability":
         from aeroelastic.stability.analysis import parse_rpm_range
 
         try:
             parse_rpm_range(rpm)
         except ValueError as exc:
-            raise SweepError(f"{src} [stability] rpm: {exc}") from None
-    cases = []
-    for name, (_, values, case) in zip(names, generated):
-        case = dataclasses.replace(case, name=name)
-        given = dict(values)
-        cols = tuple((k, given[k] if k in given else _lookup(to_table(case), k)) for k in axis_keys)
-        cases.append(SweepCase(name=name, columns=cols, case=case, analysis=spec.analysis,
-                               rpm=rpm, f_max=f_max))
-    return Sweep(path=path, name=spec.name or path.stem, axis_keys=tuple(axis_keys),
-                 cases=tuple(cases), cluster=spec.cluster, overrides=tuple(overrides or ()),
-                 text=text, base_path=base_path, analysis=spec.analysis)
+            raise SweepError(f"{where} rpm: {exc}") from None
+    return rpm, f_max
 
 
 # ---------------------------------------------------------------------------- one case

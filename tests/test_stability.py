@@ -251,8 +251,25 @@ def test_stability_sweep_file(tmp_path):
 
     sw = load_sweep(case_data_dir() / "sweep_stiffness_stability.toml")
     assert sw.analysis == "stability" and len(sw.cases) == 18
-    assert all(sc.analysis == "stability" and sc.rpm == "14:24:0.5" for sc in sw.cases)
+    assert all(sc.analysis == "stability" for sc in sw.cases)
+    # each [[cases]] entry's own rpm window, times the flap axis
+    windows = {(sc.case.structure.torsion_stiffness_factor, sc.case.aero.model): sc.rpm
+               for sc in sw.cases}
+    assert len(windows) == 6 and windows[(1.0, "bem")] == "17:22:1"
+    assert sum(sc.rpm == "21:26:1" for sc in sw.cases) == 3
     bad = tmp_path / "bad.toml"
+    base = f'base = "{case_data_dir() / "runaway.toml"}"\n'
+    bad.write_text(base + 'analysis = "stability"\n[[cases]]\n"aero.model" = "bem"\n'
+                   'stability = { rpm = "18:19:1", step = 2 }\n')
+    with pytest.raises(SweepError, match=r"#1 stability: unknown keys \['step'\]"):
+        load_sweep(bad)
+    bad.write_text(base + '[[cases]]\n"aero.model" = "bem"\nstability = { rpm = "18:19:1" }\n')
+    with pytest.raises(SweepError, match="only with analysis"):
+        load_sweep(bad)
+    bad.write_text(base + 'analysis = "stability"\n[[cases]]\n"aero.model" = "bem"\n'
+                   'stability = { rpm = "19:18:1" }\n')
+    with pytest.raises(SweepError, match="#1 stability rpm"):
+        load_sweep(bad)
     bad.write_text(f'base = "{case_data_dir() / "runaway.toml"}"\nanalysis = "flutter"\n'
                    '[axes]\n"aero.model" = ["bem"]\n')
     with pytest.raises(SweepError, match="analysis"):
