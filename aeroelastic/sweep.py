@@ -30,7 +30,8 @@ paths among the axis values are relative to the sweep file.
 Each case runs in ``DIR/cases/<name>/`` (name from the axis values, stable, filesystem-safe):
 ``case.json`` (the case as run), the runaway's ``run.h5``, ``checkpoint.h5``, ``summary.json``
 and ``sweep_case.json`` (worker, host, Slurm job id, resume point), or ``failure.json`` (error and traceback). A
-case is finished when its ``summary.json`` exists; a rerun skips finished cases, resumes
+case is finished when its ``summary.json`` exists (a stability curve's, written after every
+speed, once it says ``complete``); a rerun skips finished cases, resumes
 interrupted ones from their checkpoint and retries failed ones. Rows are rebuilt from these
 files, so finished cases give identical rows in every rerun.
 
@@ -563,6 +564,13 @@ def _worker_name() -> str:
         return f"pid {os.getpid()}"
 
 
+def case_finished(case_dir: Path) -> bool:
+    """A ``summary.json`` that is not a stability curve's partial one (``complete`` false while
+    its speeds are still running)."""
+    s = _read_json(case_dir / "summary.json")
+    return s is not None and s.get("complete", True) is not False
+
+
 def run_case(sc: SweepCase, case_dir: str | Path) -> dict:
     """Dask task: run (or resume) one runaway case in its folder; return its row.
 
@@ -860,7 +868,7 @@ def _run_sweep(sweep: Sweep, out: Path, client, cluster, quiet: bool, stream) ->
     dirs = {sc.name: out / "cases" / sc.name for sc in sweep.cases}
     rows: dict[str, dict] = {}
     for sc in sweep.cases:
-        r = case_row(sc, dirs[sc.name]) if (dirs[sc.name] / "summary.json").is_file() else None
+        r = case_row(sc, dirs[sc.name]) if case_finished(dirs[sc.name]) else None
         if r is not None:
             rows[sc.name] = r
     skipped = tuple(rows)

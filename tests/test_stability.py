@@ -285,7 +285,7 @@ def test_stability_rows_of_a_sweep_case(tmp_path):
     import csv
     import json
 
-    from aeroelastic.sweep import case_row, load_sweep, write_tables
+    from aeroelastic.sweep import case_finished, case_row, load_sweep, write_tables
 
     sw = load_sweep(case_data_dir() / "sweep_stiffness_stability.toml")
     sc = sw.cases[0]
@@ -301,6 +301,12 @@ def test_stability_rows_of_a_sweep_case(tmp_path):
     (d / "summary.json").write_text(json.dumps(summary))
     row = case_row(sc, d)
     assert row["status"] == "ok" and row["critical_rotor_speed_rpm"] == 18.2
+    # a curve still running (summary written after each speed) is not a finished case
+    assert case_finished(d)
+    (d / "summary.json").write_text(json.dumps({**summary, "complete": False}))
+    assert not case_finished(d)
+    (d / "summary.json").write_text(json.dumps({**summary, "complete": True}))
+    assert case_finished(d)
     csv_path, _ = write_tables(sw, [row], tmp_path)
     rows = list(csv.DictReader(open(csv_path)))
     assert [r["mode"] for r in rows] == ["3", "4"]
@@ -385,6 +391,9 @@ def test_summary_names_the_crossing_and_modes_unstable_below_the_range():
     assert s["critical_rotor_speed_rpm"] == pytest.approx(18.75)
     assert s["critical_mode"] == "BW edge-flap"
     assert "BW edge" in s["message"] and "below the range" in s["message"]
+    edge = next(m for m in s["modes"] if m["mode"] == 1)
+    assert edge["unstable_at_range_start"] and edge["frequency_at_range_start_hz"] == 0.7
+    assert s["complete"] is False  # points appended by hand: run() never finished
     an.points[0]["modes"][0].damping_ratio = 0.001  # no mode unstable at the range start
     s = an.summary()
     assert s["critical_rotor_speed_rpm"] == pytest.approx(18 + 1 / 3)

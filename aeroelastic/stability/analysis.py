@@ -85,6 +85,8 @@ class StabilityAnalysis:
         self.linearizer: Linearizer | None = None
         self.points: list[dict] = []
         self.failures: list[dict] = []
+        self.requested_rpm: list[float] = []
+        self.complete = False  # every requested speed done (found or skipped)
 
     def _log(self, msg):
         if not self.quiet:
@@ -100,6 +102,8 @@ class StabilityAnalysis:
         """Every rotor speed of ``rpms``; with ``out_dir`` the outputs are written after each
         one (a long ``nw`` curve stopped early keeps the speeds done)."""
         prev = None  # (state, wind, by-parts symmetric Jacobian, modes)
+        self.requested_rpm = [float(r) for r in rpms]
+        self.complete = False
         next_family = 0
         k = None
         for rpm in rpms:
@@ -144,6 +148,7 @@ class StabilityAnalysis:
             prev = (op.state, op.wind, lin_parts, modes)
             if out_dir is not None:
                 self.write(out_dir)
+        self.complete = True
         return self.points
 
     def close(self):
@@ -186,7 +191,8 @@ class StabilityAnalysis:
                      "zero_crossings_rpm": zc,
                      "min_damping_ratio": float(zeta.min()),
                      # negative damping at the lowest speed: its crossing lies below the range
-                     "unstable_at_range_start": bool(zeta[0] < 0.0)}
+                     "unstable_at_range_start": bool(zeta[0] < 0.0),
+                     "frequency_at_range_start_hz": float(freq[0])}
             if zc:
                 entry["frequency_at_crossing_hz"] = float(np.interp(zc[0], rpm, freq))
                 entry["label_at_crossing"] = labels[int(np.searchsorted(rpm, zc[0]))]
@@ -202,6 +208,8 @@ class StabilityAnalysis:
                "steady_tip_flap_m": [p["op"].tip_flap for p in self.points],
                "steady_tip_torsion_deg": [math.degrees(p["op"].tip_torsion) for p in self.points],
                "failed_operating_points": self.failures,
+               # written after every speed: false until the last requested one is done
+               "requested_rpm": self.requested_rpm, "complete": self.complete,
                "modes": per_mode,
                "wall_time_per_rotor_speed_s": [p["wall"] for p in self.points],
                "method": self.method,
