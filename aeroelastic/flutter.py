@@ -286,7 +286,9 @@ def envelope(time: np.ndarray, signals: np.ndarray, window: float = 0.5,
 
 def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1e-11,
                        hi: float = 1e-3, min_windows: int = 6, mode_frequency: float | None = None,
-                       band: float = 0.2, floor_factor: float = 300.0) -> GrowthFit | None:
+                       band: float = 0.2, floor_factor: float = 300.0,
+                       pattern: str | None = None, end_time: float | None = None
+                       ) -> GrowthFit | None:
     """Rotor speed of zero damping from the growing vibration of a runaway (issue 10 item 6).
 
     In its linear range the vibration grows as ``d ln A / dt = sigma(Omega(t))`` with
@@ -299,12 +301,18 @@ def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1
     of the growing one. Fit range: the windows leading into the first one at or above ``hi``
     [m], back to where the amplitude falls below ``floor_factor`` times its floor after
     ``startup`` (the minimum of its 5.5 s running median: the noise floor, or the turn from a
-    decaying transient to the growth), and never below ``lo``. None if that range holds fewer
-    than ``min_windows`` windows or less than 3 e-foldings of growth. The windows bias the
-    result by ~0.2 % (an exponential's rms over 0.5 s; measured on a synthetic case)."""
+    decaying transient to the growth), and never below ``lo``; with ``end_time`` (the onset:
+    after it the rotor slows and the motion is not linear) no window from there on. None if that
+    range holds fewer than ``min_windows`` windows or less than 3 e-foldings of growth. The
+    windows bias the result by ~0.2 % (an exponential's rms over 0.5 s; measured on a synthetic
+    case).
+
+    ``pattern`` (``signals`` one column per blade): ``"symmetric"`` fits the blade mean,
+    ``"cyclic"`` the deviation from it (the whirl patterns; for three or more blades the two
+    parts are the multi-blade collective and cyclic content exactly), None all blades as given."""
     t = np.asarray(time, float)
     om = np.asarray(rotor_speed, float)
-    y = np.asarray(signals, float).reshape(t.size, -1)
+    y = blade_pattern(np.asarray(signals, float).reshape(t.size, -1), pattern)
     band_hz = None
     if mode_frequency is not None and t.size > 100:
         fs = 1.0 / float(np.median(np.diff(t)))
@@ -315,7 +323,7 @@ def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1
     tc, amp = envelope(t, y)
     integral = np.concatenate([[0.0], np.cumsum(0.5 * (om[1:] + om[:-1]) * np.diff(t))])
     ic = np.interp(tc, t, integral)
-    after = np.flatnonzero(tc > startup)
+    after = np.flatnonzero((tc > startup) & (tc < (np.inf if end_time is None else end_time)))
     if after.size < min_windows:
         return None
     above = after[amp[after] >= hi]
@@ -342,6 +350,19 @@ def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1
                      t_range=(float(tc[idx[0]]), float(tc[idx[-1]])),
                      amplitude_range=(float(amp[idx[0]]), float(amp[idx[-1]])), r_squared=r2,
                      band_hz=band_hz)
+
+
+def blade_pattern(y: np.ndarray, pattern: str | None) -> np.ndarray:
+    """``y[nt, nb]`` -> its symmetric part (blade mean, every column), its cyclic part (the rest),
+    or itself (``pattern`` None)."""
+    if pattern is None:
+        return y
+    mean = np.repeat(y.mean(axis=1, keepdims=True), y.shape[1], axis=1)
+    if pattern == "symmetric":
+        return mean
+    if pattern == "cyclic":
+        return y - mean
+    raise ValueError(f"pattern must be 'symmetric', 'cyclic' or None, got {pattern!r}")
 
 
 def _floor(amp: np.ndarray, n: int = 11) -> float:

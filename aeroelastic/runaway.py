@@ -55,6 +55,15 @@ CHECKPOINT_FORMAT = 2  # 2: exact restart (integrator state, mode buffer, case t
 FINISHED = ("flutter", "no-onset", "diverged")
 
 
+def _fit_record(g) -> dict | None:
+    if g is None:
+        return None
+    return {"zero_damping_rotor_speed_rpm": g.zero_damping_speed * 30.0 / math.pi,
+            "growth_rate_slope_per_rad": g.slope, "windows": g.n_windows,
+            "time_s": list(g.t_range), "amplitude_m": list(g.amplitude_range),
+            "r_squared": g.r_squared}
+
+
 class Diverged(RuntimeError):
     pass
 
@@ -448,9 +457,10 @@ class RunawayRun:
                     f"{self.rotor.model.rotor_speed * 30 / math.pi:.2f} rpm); {speed}")
         return f"{line}; {self.message}" if self.message else line
 
-    def growth_fit(self):
+    def growth_fit(self, pattern: str | None = None):
         """Zero-damping rotor speed from the log envelope of the tip flap vibration, band-passed
-        around the extracted mode's frequency (blade frame) when there is one."""
+        around the extracted mode's frequency (blade frame) when there is one, up to the onset;
+        ``pattern``: of its symmetric or cyclic part only (:func:`.flutter.zero_damping_speed`)."""
         import h5py
 
         try:
@@ -462,12 +472,15 @@ class RunawayRun:
         if t.size < 100:
             return None
         freq = self.mode["frequency_hz"] if self.mode else None
-        return zero_damping_speed(t, om, flap, self.detector.startup, mode_frequency=freq)
+        onset = self.run_state.onset_time
+        return zero_damping_speed(t, om, flap, self.detector.startup, mode_frequency=freq,
+                                  pattern=pattern, end_time=None if math.isnan(onset) else onset)
 
     def summary(self) -> dict:
         rs = self.run_state
         crit = rs.onset_speed
         growth = self.growth_fit()
+        by_pattern = {p: _fit_record(self.growth_fit(p)) for p in ("symmetric", "cyclic")}
         mode = self.mode or {}
         return {
             # the linear answer: where the growth rate of the vibration crosses zero
@@ -482,8 +495,11 @@ class RunawayRun:
                             "rule": "ln A = c + k (int Omega dt - Omega_0 t) over 0.5 s windows "
                                     "of the tip flap vibration (band-passed around the mode's "
                                     "frequency), from 300x its noise floor after the start-up window "
-                                    "up to 1e-3 m"}
+                                    "up to 1e-3 m or the onset"}
                            if growth else None),
+            # the same fit of the blade-mean (symmetric) and the rest (cyclic, the whirls) of the
+            # tip flap: each pattern's own zero damping when it grows before the onset
+            "zero_damping_by_pattern": by_pattern,
             "start": self.case.simulation.start,
             "start_operating_point": self.operating_point,
             "mode_symmetric_share": mode.get("symmetric_share"),

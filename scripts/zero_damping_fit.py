@@ -5,7 +5,8 @@
 
 Reads ``run.h5`` (time, rotor speed, tip flap) and ``summary.json`` (start-up window, the
 extracted mode's frequency) and prints the fit of :func:`aeroelastic.flutter.zero_damping_speed`
-with and without the band-pass around the mode, beside the run's onset.
+with and without the band-pass around the mode, beside the run's onset, then the band-passed fit
+of the symmetric (blade-mean) and the cyclic part of the tip flap, each up to the onset.
 """
 import argparse
 import json
@@ -42,6 +43,14 @@ def main():
             if i == 0:
                 cols.append(f"{g.amplitude_range[0]:.1e}-{g.amplitude_range[1]:.1e} m")
         print(", ".join(cols))
+        for pattern in ("symmetric", "cyclic"):
+            g = zero_damping_speed(t, om, flap, s["startup_window_s"], mode_frequency=freq,
+                                   band=a.band, floor_factor=a.floor, pattern=pattern,
+                                   end_time=s.get("onset_time_s"))
+            print(f"    {pattern}: " + ("none" if g is None else
+                  f"{g.zero_damping_speed * 30 / math.pi:.3f} rpm, r2 {g.r_squared:.3f}, "
+                  f"{g.amplitude_range[0]:.1e}-{g.amplitude_range[1]:.1e} m, "
+                  f"t {g.t_range[0]:.0f}-{g.t_range[1]:.0f} s"))
 
 
 if __name__ == "__main__":

@@ -525,3 +525,36 @@ def test_base_bem_shift_invert_equals_lapack():
             step.close()
     assert all(info["covered"] for info in lin.eigen_info.values())
     assert _same_modes(dense, shifted, 1e-8) >= 20  # 21 at 18 rpm
+
+
+def test_zero_damping_speed_of_each_blade_pattern():
+    """A symmetric mode that starts far above rounding noise (1e-9 m, like the near wake's
+    iteration noise, all blades alike) outgrows a cyclic one (three-phase, from 1e-15 m) at a
+    nearby frequency, and the onset (0.1 m) comes before the cyclic reaches 1e-3 m: split into
+    the blade mean and the rest and cut at the onset, each pattern gives its own Omega_0."""
+    from aeroelastic.flutter import blade_pattern, zero_damping_speed
+
+    dt = 0.01
+    t = np.arange(0.0, 150.0, dt)
+    omega = 1.7 + 0.004 * t
+    k = 3.3
+
+    def growing(om0, start):  # at the start level until Omega_0, then growing
+        integral = np.cumsum(k * (omega - om0)) * dt
+        return np.minimum(start * np.exp(integral - integral.min()), 0.1) * (omega > om0) \
+            + start * (omega <= om0)
+
+    sym, cyc = growing(1.92, 1e-9), growing(1.88, 1e-15)
+    onset = float(t[np.argmax(sym >= 0.1)])
+    assert cyc[t < onset].max() < 1e-3
+    phases = np.array([0.0, 2.0944, 4.1888])
+    flap = (2.0 + sym[:, None] * np.cos(2 * np.pi * 3.6 * t[:, None]) * np.ones(3)
+            + cyc[:, None] * np.cos(2 * np.pi * 3.3 * t[:, None] + phases))
+    assert np.allclose(blade_pattern(flap, "symmetric") + blade_pattern(flap, "cyclic"), flap)
+    fits = {p: zero_damping_speed(t, omega, flap, startup=10.0, mode_frequency=3.5, pattern=p,
+                                  end_time=onset) for p in ("symmetric", "cyclic")}
+    assert fits["symmetric"].zero_damping_speed == pytest.approx(1.92, rel=5e-3)
+    assert fits["cyclic"].zero_damping_speed == pytest.approx(1.88, rel=5e-3)
+    assert fits["cyclic"].amplitude_range[1] < 1e-3  # ended by the onset, not by 1e-3 m
+    with pytest.raises(ValueError, match="pattern"):
+        blade_pattern(flap, "whirl")
