@@ -558,3 +558,41 @@ def test_zero_damping_speed_of_each_blade_pattern():
     assert fits["cyclic"].amplitude_range[1] < 1e-3  # ended by the onset, not by 1e-3 m
     with pytest.raises(ValueError, match="pattern"):
         blade_pattern(flap, "whirl")
+
+
+def test_modes_are_tracked_across_a_skipped_rotor_speed(monkeypatch):
+    """A speed whose operating point is not found is skipped (named in the summary) and the
+    next one starts cold, but its modes keep the families of the last speed found, so a zero
+    crossing across the gap is still seen."""
+    from types import SimpleNamespace as NS
+
+    import aeroelastic.stability.analysis as an_mod
+    from aeroelastic.stability.operating_point import OperatingPointError
+
+    starts = []
+
+    def fake_op(step, rpm, start=None, **kw):
+        starts.append((rpm, start is None))
+        if rpm == 16.0:
+            raise OperatingPointError("operating point at 16.00 rpm: no torque balance")
+        return NS(rpm=rpm, wind=rpm / 3, tip_speed_ratio=19.0, tip_flap=1.7, tip_torsion=-0.07,
+                  state=object()), None
+
+    def fake_modes(lin, f_max, zeta_cover=None):
+        rpm = lin
+        shapes = (np.array([1.0, 0.0, 0.2]), np.array([0.0, 1.0, 0.1]))
+        z = (0.01 - 0.004 * (rpm - 15.0), 0.05)  # the first crosses zero at 17.5 rpm
+        return [NS(family=-1, mbc=v, damping_ratio=zi, frequency_hz=2.8 + i, label=f"m{i}")
+                for i, (v, zi) in enumerate(zip(shapes, z))], np.zeros(2)
+
+    monkeypatch.setattr(an_mod, "find_operating_point", fake_op)
+    monkeypatch.setattr(an_mod, "coupled_blocks", lambda lz, state: starts[-1][0])
+    monkeypatch.setattr(an_mod, "eigen_modes", fake_modes)
+    an = an_mod.StabilityAnalysis(load_case(case_data_dir() / "runaway.toml", SMALL), quiet=True)
+    monkeypatch.setattr(an, "_new_step", lambda rpm: None)
+    an.run([15.0, 16.0, 17.0, 18.0])
+    assert [s for _, s in starts] == [True, False, True, False]  # cold after the gap
+    s = an.summary()
+    assert s["complete"] and [f["rpm"] for f in s["failed_operating_points"]] == [16.0]
+    assert s["critical_rotor_speed_rpm"] == pytest.approx(17.5)
+    assert len(s["modes"]) == 2  # two families, not new ones after the gap

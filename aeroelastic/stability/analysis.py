@@ -109,7 +109,7 @@ class StabilityAnalysis:
         for rpm in rpms:
             tic = time.perf_counter()
             try:
-                if prev is None:
+                if prev is None or prev[0] is None:
                     self._new_step(rpm)
                     op, lin = find_operating_point(self.step, rpm, linearizer=self.linearizer)
                 else:
@@ -118,7 +118,8 @@ class StabilityAnalysis:
             except (OperatingPointError, RuntimeError) as exc:
                 self._log(f"stability: {exc}; this rotor speed is skipped")
                 self.failures.append({"rpm": float(rpm), "error": str(exc)})
-                prev = None
+                # the next speed starts cold; its modes are still tracked from the last found
+                prev = None if prev is None else (None, None, None, prev[3])
                 continue
             t_op = time.perf_counter() - tic
             lin_parts = lin
