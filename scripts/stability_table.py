@@ -69,7 +69,8 @@ def read_cases(sweep_dir: Path) -> list[dict]:
                      "model": case["aero"]["model"], "crossings": lowest_crossings(summary),
                      "failed": summary.get("failed_operating_points", []),
                      "wall_time_s": float(sum(summary.get("wall_time_per_rotor_speed_s", []))),
-                     "n_speeds": len(summary["rpm"])})
+                     "n_speeds": len(summary["rpm"]),
+                     "complete": summary.get("complete", True) is not False})
     return rows
 
 
@@ -175,7 +176,8 @@ def main(argv=None) -> int:
         edge = r["crossings"].get("edgewise") or r["crossings"].get("edgewise_below")
         print(f"I_p {r['torsion']:.0%} I_x {r['flap']:.0%} {r['model']}: edgewise {edge}, "
               f"{r['n_speeds']} speeds in {r['wall_time_s']:.0f} s"
-              + (f", failed operating points {r['failed']}" if r["failed"] else ""))
+              + (f", failed operating points {r['failed']}" if r["failed"] else "")
+              + ("" if r["complete"] else " (still running: partial)"))
     total = sum(r["wall_time_s"] for r in rows)
     print(f"sum of case wall times: {total / 60:.1f} min over {len(rows)} cases")
     if a.csv:
