@@ -82,6 +82,7 @@ from aeroelastic.aero.dynamic_inflow import (
     filter_with_decay,
     loading_scales,
 )
+from aeroelastic.aero.records import record
 
 _MODES = ("bem", "nw")
 COUPLING_FACTOR_WEIGHTS = ("section_force", "thrust_per_metre")
@@ -551,10 +552,10 @@ class FarWake:
             self._inputs(inputs)
         self._set_azimuth(inputs)
         ct, phi, v, dT, w, cq, omega = self._step_inputs(inputs)
-        if not np.minimum.reduce(v, axis=None) > 0.0:
-            raise FarWakeError("FarWakeInputs.v_inf: must be > 0 (wind normal to the rotor)")
         if self._compiled_step and inputs.v_inf_grid is None:  # (else the general code)
             return self._annular_step(state, inputs, dt, ct, phi, v, dT, w, cq, omega)
+        if not np.minimum.reduce(v, axis=None) > 0.0:
+            raise FarWakeError("FarWakeInputs.v_inf: must be > 0 (wind normal to the rotor)")
         F = self._tip_loss(phi)
         a_nw = None if (w is None or not self._nw) else w / v
         v_grid = self._grid_wind(inputs, v)
@@ -620,10 +621,24 @@ class FarWake:
         )
         return outputs, FarWakeState(u_fast, u_slow, k_sec, adapted)
 
-    def _annular_step(self, state, inputs, dt, ct, phi, v, dT, w, cq, omega):
-        """:meth:`step` on the annular grid: one numba kernel (``_annular_step_kernel``, the
-        same steps as the general-grid code of :meth:`step`; ``tests/test_far_wake.py`` checks
-        that the two agree)."""
+    @property
+    def compiled(self) -> bool:
+        """True where :meth:`advance` applies (the annular grid: one compiled kernel)."""
+        return self._compiled_step and not self.options.check_inputs
+
+    def advance(self, state: FarWakeState, ct, cq, phi, v, dT, w, omega: float, dt: float):
+        """:meth:`step` on the annular grid for a caller whose inputs are the model's float
+        ``[nb, ns]`` arrays by construction (the rotor model): no input record, no shape
+        checks; ``cq``, ``w``: ``None`` as in :class:`FarWakeInputs`; ``omega`` a number.
+        Returns ``(u[2 (axial, tangential), nb, ns], coupling_factor[nb], new_state)``."""
+        blade_out, _, k_blade, _, new = self._annular_kernel_step(state, dt, ct, phi, v, dT, w,
+                                                                   cq, float(omega), None)
+        return blade_out[:2], k_blade if self._computed_k else self._k_fixed_blade, new
+
+    def _annular_kernel_step(self, state, dt, ct, phi, v, dT, w, cq, omega, inputs):
+        """``_annular_step_kernel`` and the new state: ``(blade_out, grid_out, k_blade, a_mean,
+        new_state)``; ``v_inf > 0`` and a finite result checked (``inputs``, if given, to name
+        a bad field)."""
         ns = self.shape[1]
         if type(omega) is float:
             omega_grid = self._omega_grid
@@ -634,32 +649,43 @@ class FarWake:
         blade_out = np.empty((7, nb, ns))  # u_axial, u_tangential, k_sec, a_ref, a_fw, F, fast
         grid_out = np.empty((7, ns))  # u_fast[2], u_slow[2], tau_1, tau_2, adapted weight
         k_blade = np.empty(nb)
-        a_mean, power = _annular_step_kernel(
+        a_mean, power, v_min = _annular_step_kernel(
             ct, phi, v, dT, self._zeros if w is None else w, self._zeros if cq is None else cq,
             omega_grid, state.coupling_factor_sectional, state.u_fast.reshape(2, ns),
             state.u_slow.reshape(2, ns), state.adapted_weight.reshape(ns), float(dt),
             w is not None, cq is not None, self._annular_constants, blade_out, grid_out, k_blade)
-        u_blades, k_sec, a_ref, a_fw, F, fast = blade_out[:2], blade_out[2], blade_out[3], blade_out[4], blade_out[5], blade_out[6]
-        u_fast, u_slow, taus, adapted = grid_out[0:2], grid_out[2:4], grid_out[4:6], grid_out[6]
+        if not v_min > 0.0:
+            raise FarWakeError("FarWakeInputs.v_inf: must be > 0 (wind normal to the rotor)")
         if not math.isfinite(power):
-            self._inputs(inputs)  # names the bad field, if it is an input
+            if inputs is not None:
+                self._inputs(inputs)  # names the bad field, if it is an input
             raise FarWakeError("FarWake.step: the induction is not finite")
+        k_sec = blade_out[2] if self._computed_k else self._k_fixed_sectional
+        new_state = record(FarWakeState, grid_out[0:2].reshape(2, 1, ns),
+                            grid_out[2:4].reshape(2, 1, ns), k_sec,
+                            grid_out[6].reshape(1, ns) if self._adapt else state.adapted_weight)
+        return blade_out, grid_out, k_blade, a_mean, new_state
+
+    def _annular_step(self, state, inputs, dt, ct, phi, v, dT, w, cq, omega):
+        """:meth:`step` on the annular grid: one numba kernel (``_annular_step_kernel``, the
+        same steps as the general-grid code of :meth:`step`; ``tests/test_far_wake.py`` checks
+        that the two agree)."""
+        blade_out, grid_out, k_blade, a_mean, new_state = self._annular_kernel_step(
+            state, dt, ct, phi, v, dT, w, cq, omega, inputs)
+        taus = grid_out[4:6]
         outputs = FarWakeOutputs(
-            u_axial=u_blades[0],
-            u_tangential=u_blades[1],
+            u_axial=blade_out[0],
+            u_tangential=blade_out[1],
             coupling_factor=k_blade if self._computed_k else self._k_fixed_blade,
-            coupling_factor_sectional=k_sec if self._computed_k else self._k_fixed_sectional,
-            a_ref=a_ref,
-            a_fw=a_fw,
-            tip_loss=F,
-            fast_weight=self._default_fast_blades if not self._adapt else fast,
+            coupling_factor_sectional=new_state.coupling_factor_sectional,
+            a_ref=blade_out[3],
+            a_fw=blade_out[4],
+            tip_loss=blade_out[5],
+            fast_weight=self._default_fast_blades if not self._adapt else blade_out[6],
             tau_fast=taus[0],
             tau_slow=taus[1],
             mean_induction=a_mean,
         )
-        new_state = FarWakeState(u_fast.reshape(2, 1, ns), u_slow.reshape(2, 1, ns),
-                                 outputs.coupling_factor_sectional,
-                                 adapted.reshape(1, ns) if self._adapt else state.adapted_weight)
         return outputs, new_state
 
     def rotor_mean_qs_induction(self, inputs: FarWakeInputs, state: FarWakeState | None = None) -> float:
@@ -787,7 +813,7 @@ def _annular_step_kernel(ct, phi, v, dT, w, cq, omega_grid, k_prev, u_fast, u_sl
     """One :meth:`FarWake.step` on the annular grid (module docstring, steps 1-4). Fills
     ``blade_out[7, nb, ns]`` (u_axial, u_tangential, k_sec, a_ref, a_fw, F, fast weight: grid
     values at the blades), ``grid_out[7, ns]`` (u_fast[2], u_slow[2], tau_1, tau_2, adapted
-    weight) and ``k_blade_out[nb]``; returns ``(a_mean, sum of u_dyn^2)``. ``constants``: the
+    weight) and ``k_blade_out[nb]``; returns ``(a_mean, sum of u_dyn^2, min v)``. ``constants``: the
     model's geometry and switches (``FarWake._annular_constants``)."""
     (tip_exponent, tip_min_sin, tip_floor, calc_r, area_weights, tau_shape, rotor_radius,
      hawc2_inflow, nw, computed_k, lag_on, adapt, weight_on_slow, filter_tangential, tip_loss_on,
@@ -882,4 +908,9 @@ def _annular_step_kernel(ct, phi, v, dT, w, cq, omega_grid, k_prev, u_fast, u_sl
         k_blade_out[b] = k_blade[b]
         for s in range(ns):
             blade_out[2, b, s] = k_sec[b, s]
-    return a_mean, power
+    v_min = np.inf
+    for b in range(nb):
+        for s in range(ns):
+            if v[b, s] < v_min or v[b, s] != v[b, s]:  # (NaN stays)
+                v_min = v[b, s]
+    return a_mean, power, v_min

@@ -46,6 +46,7 @@ from aeroelastic.aero.near_wake import (
     commit_kernel,
 )
 from aeroelastic.aero.polars import lookup_kernel
+from aeroelastic.aero.records import record
 from aeroelastic.aero.unsteady_airfoil import UnsteadyAirfoil, UnsteadyAirfoilOptions
 
 
@@ -162,8 +163,7 @@ class RotorAero:
         _kinematics_kernel(kin.position, np.asarray(kin.rotor_centre, dtype=float), axial,
                            1.0 if kin.omega >= 0.0 else -1.0, kin.wind, kin.velocity, kin.chord,
                            kin.normal, radius, tangential, basis, v_inf)
-        fw_out, fw_state = self._far_wake_step(state, kin, v_inf, dt)
-        u_ax, u_t = fw_out.u_axial, fw_out.u_tangential
+        u_ax, u_t, coupling_factor, fw_state = self._far_wake_step(state, kin, v_inf, dt)
         circ = state.circulation
 
         if self.near_wake is None:
@@ -185,7 +185,7 @@ class RotorAero:
                 self._trail_below, self._trail_weights, self.near_wake.trail_r, nw_state.xy,
                 nw.kernel_constants, nw.solver(relaxation), buffers, new, tri_iter, gamma_dyn,
                 dbeta, tan_phi, gamma_qs)
-            w_ax, w_t, nw_state = new[0], new[1], NearWakeState(buffers[0])
+            w_ax, w_t, nw_state = new[0], new[1], record(NearWakeState, buffers[0])
             # the circulation that was trailed (last evaluation of the iteration)
             v_circ = tri_iter[2]
 
@@ -199,7 +199,7 @@ class RotorAero:
             v_circ is None, gamma_qs, tri[2] if v_circ is None else v_circ, circ.x.reshape(-1, 3),
             circ.gamma_qs, self.circulation._two_over_chord, float(dt), tri, coeff_qs,
             circ_x.reshape(-1, 3), gamma)
-        circ_state = CirculationState(x=circ_x, gamma_qs=gamma_qs)
+        circ_state = record(CirculationState, circ_x, gamma_qs)
         alpha_qs, v_rel, inflow_angle = tri[3], tri[2], tri[4]
         air, air_state = self.airfoil.step(state.airfoil, alpha_qs, v_rel, dt,
                                            pitch_rate=kin.pitch_rate)
@@ -212,72 +212,52 @@ class RotorAero:
         force, moment = vectors
         lift, drag, pitching, thrust, tangential_force, thrust_qs, ct, cq = scalars
 
-        loads = SectionLoads(
-            force=force,
-            moment=moment,
-            lift=lift,
-            drag=drag,
-            pitching_moment=pitching,
-            thrust=thrust,
-            tangential_force=tangential_force,
-            alpha_qs=alpha_qs,
-            alpha_eff=air.alpha_eff,
-            v_rel=v_rel,
-            inflow_angle=inflow_angle,
-            cl=air.cl,
-            cd=air.cd,
-            cm=air.cm,
-            u_far_axial=u_ax,
-            u_far_tangential=u_t,
-            w_near_axial=w_ax,
-            w_near_tangential=w_t,
-            circulation=gamma,
-            coupling_factor=np.array(fw_out.coupling_factor, dtype=float),  # [nb], a copy
-            iterations=iterations,
-        )
-        new_state = RotorAeroState(
-            far_wake=fw_state,
-            near_wake=nw_state,
-            circulation=circ_state,
-            airfoil=air_state,
-            w_near_axial=w_ax,
-            w_near_tangential=w_t,
-            thrust_coefficient=ct,
-            torque_coefficient=cq,
-            thrust_qs=thrust_qs,
-            inflow_angle=inflow_angle,
-            relaxation=relaxation,
-            relaxation_reference=reference,
-            started=True,
-        )
+        loads = record(
+            SectionLoads, force, moment, lift, drag, pitching, thrust, tangential_force, alpha_qs,
+            air.alpha_eff, v_rel, inflow_angle, air.cl, air.cd, air.cm, u_ax, u_t, w_ax, w_t, gamma,
+            coupling_factor.copy(), iterations)  # (coupling_factor [nb]: a copy)
+        new_state = record(
+            RotorAeroState, fw_state, nw_state, circ_state, air_state, w_ax, w_t, ct, cq, thrust_qs,
+            inflow_angle, relaxation, reference, True)
         return loads, new_state
 
     # ------------------------------------------------------------------ helpers
     def _far_wake_step(self, state: RotorAeroState, kin: SectionKinematics, v_inf, dt: float):
-        """Far wake (BEM) update from the previous converged step (3.4.1: excluded from the
+        """``(u_axial, u_tangential, coupling_factor[nb], far-wake state)``: the far wake (BEM)
+        update from the previous converged step (3.4.1: excluded from the
         iteration). A coupled structure calls :meth:`step` several times from the same
         committed state within one time step (Newton iterations): the far wake is evaluated at
         the first of these calls and reused, so it is once per time step, as in the seed."""
         cache = self._fw_cache
         if cache is not None and cache[0] is state and cache[1] == dt:
-            return cache[2], cache[3]
-        out, new = self.far_wake.step(
-            state.far_wake,
-            FarWakeInputs(
-                ct_local=state.thrust_coefficient,
-                cq_local=state.torque_coefficient,
-                inflow_angle=state.inflow_angle,
-                v_inf=v_inf,
-                dT=state.thrust_qs * self._coupling_weight_width,  # weights of eq. 3.5
-                w_near_axial=state.w_near_axial,
-                azimuth=kin.azimuth,
-                omega=kin.omega,
-                v_inf_grid=self._grid_point_wind(kin),
-            ),
-            dt,
-        )
-        self._fw_cache = (state, dt, out, new)
-        return out, new
+            return cache[2]
+        fw = self.far_wake
+        dT = state.thrust_qs * self._coupling_weight_width  # weights of eq. 3.5
+        grid_wind = self._grid_point_wind(kin)
+        if fw.compiled and grid_wind is None and isinstance(kin.omega, (int, float, np.floating)):
+            u, coupling_factor, new = fw.advance(
+                state.far_wake, state.thrust_coefficient, state.torque_coefficient,
+                state.inflow_angle, v_inf, dT, state.w_near_axial, kin.omega, dt)
+            result = (u[0], u[1], coupling_factor, new)
+        else:
+            out, new = fw.step(
+                state.far_wake,
+                FarWakeInputs(
+                    ct_local=state.thrust_coefficient,
+                    cq_local=state.torque_coefficient,
+                    inflow_angle=state.inflow_angle,
+                    v_inf=v_inf,
+                    dT=dT,
+                    w_near_axial=state.w_near_axial,
+                    azimuth=kin.azimuth,
+                    omega=kin.omega,
+                    v_inf_grid=grid_wind,
+                ),
+                dt,
+            )
+            result = (out.u_axial, out.u_tangential, out.coupling_factor, new)
+        self._fw_cache = (state, dt, result)
+        return result
 
     def _grid_point_wind(self, kin: SectionKinematics):
         """Polar grid with a free-wind field: the wind normal to the rotor at the grid points

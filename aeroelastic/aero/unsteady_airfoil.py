@@ -91,6 +91,7 @@ import numpy as np
 from numba import njit
 
 from aeroelastic.aero.polars import SectionPolars, interpolate, moment_arm_at, table_cell
+from aeroelastic.aero.records import record
 
 __all__ = [
     "JONES_A1", "JONES_A2", "JONES_B1", "JONES_B2",
@@ -295,11 +296,11 @@ class UnsteadyAirfoil:
             opt.separation_moment, lut, angle_offset, alpha_step, n_cells, arm_values, arm_steps, out)
         cl, cd, cm, alpha_eff, x1, x2, x3, x4, clp, f_target = out[:10]
         if opt.model == "attached":
-            new = AirfoilState(x1, x2, state.lagged_pressure_lift, state.separation,
-                               alpha_qs, state.pressure_lift, state.separation_target)
+            new = record(AirfoilState, x1, x2, state.lagged_pressure_lift, state.separation,
+                         alpha_qs, state.pressure_lift, state.separation_target)
         else:
-            new = AirfoilState(x1, x2, x3, x4, alpha_qs, clp, f_target)
-        return AirfoilLoads(cl, cd, cm, alpha_eff), new
+            new = record(AirfoilState, x1, x2, x3, x4, alpha_qs, clp, f_target)
+        return record(AirfoilLoads, cl, cd, cm, alpha_eff), new
 
 
 _RATE_NONE, _RATE_ALPHA_QS, _RATE_PITCH = 0, 1, 2
