@@ -65,3 +65,32 @@ def test_steady_power_and_thrust_of_nw_match_bem_at_8ms(blade):
     assert abs(nw.thrust_n / bem.thrust_n - 1.0) < 0.025
     # the NREL 5 MW at 8 m/s: about 2 MW aerodynamic power, 0.4 MN thrust
     assert 1.7e6 < bem.power_w < 2.3e6 and 3.4e5 < bem.thrust_n < 4.6e5
+
+
+def test_compiled_sum_of_the_operating_point_equals_numpys_to_the_bit():
+    """The relaxation update compares the operating point with a threshold: its sums must
+    round as numpy's (pairwise) summation, for every size a rotor can have."""
+    from aeroelastic.aero.rotor import pairwise_sum
+
+    rng = np.random.default_rng(7)
+    for n in list(range(1, 400)) * 3:
+        x = rng.standard_normal(n) * 10.0 ** rng.uniform(-3, 3) + rng.uniform(-1, 1)
+        assert pairwise_sum(x, 0, n) == np.sum(x)
+        assert pairwise_sum(x, 1, n - 1) == np.sum(x[1:])
+
+
+def test_fast_record_is_the_frozen_dataclass_of_its_fields():
+    import dataclasses
+
+    from aeroelastic.aero.kinematics import SectionLoads
+    from aeroelastic.aero.records import record
+
+    values = [np.full((1, 2), float(i)) for i in range(len(dataclasses.fields(SectionLoads)))]
+    fast, slow = record(SectionLoads, *values), SectionLoads(*values)
+    for f in dataclasses.fields(SectionLoads):
+        assert getattr(fast, f.name) is getattr(slow, f.name)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        fast.lift = None
+    assert dataclasses.replace(fast, iterations=3).iterations == 3
+    with pytest.raises(ValueError):  # every field, in order
+        record(SectionLoads, *values[:-1])

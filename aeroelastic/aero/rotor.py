@@ -160,9 +160,9 @@ class RotorAero:
         """Advance one time step; returns ``(SectionLoads, new_state)``."""
         radius, tangential, basis, v_inf = self._kinematics_buffers
         axial = np.asarray(kin.shaft_axis, dtype=float)
-        _kinematics_kernel(kin.position, np.asarray(kin.rotor_centre, dtype=float), axial,
-                           1.0 if kin.omega >= 0.0 else -1.0, kin.wind, kin.velocity, kin.chord,
-                           kin.normal, radius, tangential, basis, v_inf)
+        sums = _kinematics_kernel(kin.position, np.asarray(kin.rotor_centre, dtype=float), axial,
+                                  1.0 if kin.omega >= 0.0 else -1.0, kin.wind, kin.velocity,
+                                  kin.chord, kin.normal, radius, tangential, basis, v_inf)
         u_ax, u_t, coupling_factor, fw_state = self._far_wake_step(state, kin, v_inf, dt)
         circ = state.circulation
 
@@ -172,7 +172,7 @@ class RotorAero:
             reference = state.relaxation_reference
             gamma_qs, v_circ = np.empty(self.shape), None  # eq. 3.8 at the final triangle
         else:
-            relaxation, reference = self._relaxation(state, kin, basis, v_inf, dt)
+            relaxation, reference = self._relaxation(state, kin, sums, dt)
             nw, nw_state = self.near_wake, state.near_wake
             buffers = nw.buffers(nw_state)
             new = np.empty((2,) + self.shape)
@@ -280,16 +280,15 @@ class RotorAero:
         """Quasi-steady bound circulation by Joukowski, eq. 3.8."""
         return 0.5 * tri.v_rel * self.blade.chord * self.blade.polars.lift_coefficient(tri.alpha)
 
-    def _relaxation(self, state, kin, basis, v_inf, dt):
+    def _relaxation(self, state, kin, sums, dt):
         """Relaxation factor of eqs 3.26-3.27, re-estimated only when the operating point moved.
 
         The operating point is (rotor speed, mean wind, mean section angle theta = pitch + twist
-        + torsion, from chord . axis = sin(theta)). (numpy's sums: a pitch ramp can hit the
-        update threshold to the last bit, so their rounding is part of the result.)
+        + torsion, from chord . axis = sin(theta)); ``sums``: of sin theta, -cos theta and the
+        wind over all sections (:func:`_kinematics_kernel`).
         """
-        total = np.add.reduce  # = ndarray.sum (the same pairwise summation), without its wrapper
-        theta = math.atan2(float(total(basis[4], axis=None)), -float(total(basis[6], axis=None)))
-        omega, wind = abs(float(kin.omega)), float(total(v_inf, axis=None)) / v_inf.size
+        theta = math.atan2(sums[0], sums[1])
+        omega, wind = abs(float(kin.omega)), sums[2] / (self.shape[0] * self.shape[1])
         ref = state.relaxation_reference.tolist()
         opts = self.options
         if state.started and math.isfinite(ref[0] + ref[1] + ref[2]):  # scalars: cheap here
@@ -387,13 +386,54 @@ def _near_wake_kernel(basis, u_ax, u_t, w_ax_start, w_t_start, w, polar_table, c
 def _kinematics_kernel(position, centre, axial, sense, wind, velocity, chord, normal, radius,
                        tangential, basis, v_inf):
     """Rotor frame (``radius``, ``tangential``), packed :class:`TriangleBasis` ``basis[8, nb,
-    ns]`` and the free wind normal to the rotor ``v_inf[nb, ns]``, all filled."""
+    ns]`` and the free wind normal to the rotor ``v_inf[nb, ns]``, all filled. Returns the sums
+    over all sections of ``basis[4]`` (chord . axis = sin theta), ``-basis[6]`` and ``v_inf``
+    for the operating point of :meth:`RotorAero._relaxation`, in numpy's summation order
+    (:func:`pairwise_sum`: a pitch ramp can hit the update threshold to the last bit)."""
     frame_kernel(position, centre, axial, sense, radius, tangential)
     basis_kernel(wind, velocity, chord, normal, axial, tangential, basis)
     nb, ns, _ = wind.shape
     for b in range(nb):
         for s in range(ns):
             v_inf[b, s] = wind[b, s, 0] * axial[0] + wind[b, s, 1] * axial[1] + wind[b, s, 2] * axial[2]
+    n = nb * ns
+    return (pairwise_sum(basis[4].reshape(n), 0, n), -pairwise_sum(basis[6].reshape(n), 0, n),
+            pairwise_sum(v_inf.reshape(n), 0, n))
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def pairwise_sum(a, start, n):
+    """``a[start:start + n].sum()`` in numpy's order (``pairwise_sum`` of its ufunc loops:
+    below 8 values in sequence, up to 128 eight running sums combined pairwise, beyond split
+    in halves), so the result equals ``np.sum`` to the bit."""
+    if n < 8:
+        res = 0.0
+        for i in range(start, start + n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3 = a[start], a[start + 1], a[start + 2], a[start + 3]
+        r4, r5, r6, r7 = a[start + 4], a[start + 5], a[start + 6], a[start + 7]
+        i = start + 8
+        end8 = start + n - n % 8
+        while i < end8:
+            r0 += a[i]
+            r1 += a[i + 1]
+            r2 += a[i + 2]
+            r3 += a[i + 3]
+            r4 += a[i + 4]
+            r5 += a[i + 5]
+            r6 += a[i + 6]
+            r7 += a[i + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        while i < start + n:
+            res += a[i]
+            i += 1
+        return res
+    half = n // 2
+    half -= half % 8
+    return pairwise_sum(a, start, half) + pairwise_sum(a, start + half, n - half)
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
