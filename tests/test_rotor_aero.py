@@ -73,7 +73,7 @@ def test_compiled_sum_of_the_operating_point_equals_numpys_to_the_bit():
     from aeroelastic.aero.rotor import pairwise_sum
 
     rng = np.random.default_rng(7)
-    for n in list(range(1, 400)) * 3:
+    for n in list(range(1, 400)) * 3 + [1000, 5000, 20011]:
         x = rng.standard_normal(n) * 10.0 ** rng.uniform(-3, 3) + rng.uniform(-1, 1)
         assert pairwise_sum(x, 0, n) == np.sum(x)
         assert pairwise_sum(x, 1, n - 1) == np.sum(x[1:])

@@ -405,35 +405,66 @@ def _kinematics_kernel(position, centre, axial, sense, wind, velocity, chord, no
 def pairwise_sum(a, start, n):
     """``a[start:start + n].sum()`` in numpy's order (``pairwise_sum`` of its ufunc loops:
     below 8 values in sequence, up to 128 eight running sums combined pairwise, beyond split
-    in halves), so the result equals ``np.sum`` to the bit."""
+    in halves of multiples of 8 and added), so the result equals ``np.sum`` to the bit. The
+    halving by an explicit stack (numba's cache of a recursive function crashes on loading)."""
+    if n <= 128:
+        return _block_sum(a, start, n)
+    node_start = np.empty(64, np.int64)  # pending halves, depth <= log2(n)
+    node_n = np.empty(64, np.int64)
+    node_phase = np.zeros(64, np.int64)  # 0: left half next, 1: right half next, 2: add them
+    partial = np.empty(64)
+    node_start[0], node_n[0], top, n_partial = start, n, 1, 0
+    while top > 0:
+        i = top - 1
+        m = node_n[i]
+        if m <= 128:
+            partial[n_partial] = _block_sum(a, node_start[i], m)
+            n_partial += 1
+            top -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if node_phase[i] == 2:
+            n_partial -= 1
+            partial[n_partial - 1] = partial[n_partial - 1] + partial[n_partial]
+            top -= 1
+            continue
+        first = node_phase[i] == 0
+        node_phase[i] += 1
+        node_start[top] = node_start[i] if first else node_start[i] + half
+        node_n[top] = half if first else m - half
+        node_phase[top] = 0
+        top += 1
+    return partial[0]
+
+
+@njit(cache=True, nogil=True, error_model="numpy")
+def _block_sum(a, start, n):
+    """numpy's pairwise sum of at most 128 values."""
     if n < 8:
         res = 0.0
         for i in range(start, start + n):
             res += a[i]
         return res
-    if n <= 128:
-        r0, r1, r2, r3 = a[start], a[start + 1], a[start + 2], a[start + 3]
-        r4, r5, r6, r7 = a[start + 4], a[start + 5], a[start + 6], a[start + 7]
-        i = start + 8
-        end8 = start + n - n % 8
-        while i < end8:
-            r0 += a[i]
-            r1 += a[i + 1]
-            r2 += a[i + 2]
-            r3 += a[i + 3]
-            r4 += a[i + 4]
-            r5 += a[i + 5]
-            r6 += a[i + 6]
-            r7 += a[i + 7]
-            i += 8
-        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
-        while i < start + n:
-            res += a[i]
-            i += 1
-        return res
-    half = n // 2
-    half -= half % 8
-    return pairwise_sum(a, start, half) + pairwise_sum(a, start + half, n - half)
+    r0, r1, r2, r3 = a[start], a[start + 1], a[start + 2], a[start + 3]
+    r4, r5, r6, r7 = a[start + 4], a[start + 5], a[start + 6], a[start + 7]
+    i = start + 8
+    end8 = start + n - n % 8
+    while i < end8:
+        r0 += a[i]
+        r1 += a[i + 1]
+        r2 += a[i + 2]
+        r3 += a[i + 3]
+        r4 += a[i + 4]
+        r5 += a[i + 5]
+        r6 += a[i + 6]
+        r7 += a[i + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < start + n:
+        res += a[i]
+        i += 1
+    return res
 
 
 @njit(cache=True, nogil=True, error_model="numpy")
