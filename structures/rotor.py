@@ -44,6 +44,7 @@ from structures.config import StructureConfig
 from structures.errors import StructureInputError
 from structures.htc import read_htc, rot_x, rot_y, rot_z
 from structures.kinematics import BladeKinematics, LoadFunction, Stations, _cross  # noqa: F401
+from structures.kinematics_kernel import interpolate_sections
 from structures.layout import (HAWC2_TO_GROUND, RotorLayout,  # noqa: F401
                                blade_structure_from_htc, rotor_layout_from_htc)
 from structures.prestress import prestress_rotating_frame
@@ -276,6 +277,7 @@ class RotorModel:
         self._torque_list = list(self._torque_loads.ravel())
         self.time = 0.0
         self._kinematics_cache = None
+        self._station_arrays = {}  # id(stations) -> contiguous arrays for the kinematics kernel
         self._last_loads = (np.zeros((nb, nn, 3)), np.zeros((nb, nn, 3)))
         if omega0 != 0.0 and prestressed:
             self._start_in_equilibrium(omega0)
@@ -507,23 +509,30 @@ class RotorModel:
         W[e + 1, np.arange(ns)] += xi
         return Stations(s, e, xi, width, off, ref_c2, ref_axis, ref_frame, W)
 
-    def _interp(self, st: Stations):
-        """Beam-axis point, its velocity, angular velocity, c2 point and section frame at the
-        stations (Exudyn frame)."""
-        pos, R, v, w = self.node_state()
-        e, xi = st.element, st.xi
-        N0, N1 = (1.0 - xi)[None, :, None], xi[None, :, None]
-        axis = N0 * pos[:, e] + N1 * pos[:, e + 1]
-        vel_axis = N0 * v[:, e] + N1 * v[:, e + 1]
-        omega = N0 * w[:, e] + N1 * w[:, e + 1]
-        # deformation rotation of the nodes R R_ref^T, interpolated along the geodesic
-        D = R @ self._ref_rot_T
-        D0 = D[:, e]
-        rv = matrix_to_rotvec(np.swapaxes(D0, -1, -2) @ D[:, e + 1])
-        Dm = D0 @ rotvec_to_matrix(rv * xi[None, :, None])
-        c2 = axis + (Dm @ (st.ref_c2 - st.ref_axis)[..., None])[..., 0]
-        frame = Dm @ st.ref_frame
-        return axis, vel_axis, omega, c2, frame
+    def _interp(self, st: Stations, q=None, qt=None):
+        """Beam-axis point, velocity of the c2 point, angular velocity, c2 point and section
+        frame at the stations (Exudyn frame), from the coordinates ``q`` and velocities ``qt``
+        (default: the current ones): :func:`structures.kinematics_kernel.interpolate_sections`
+        (node positions and velocities linear over the element, node rotations along the
+        geodesic, the deformation rotation applied to the reference c2 point and frame)."""
+        if q is None:
+            sd = self.mbs.systemData
+            q, qt = np.asarray(sd.GetODE2Coordinates()), np.asarray(sd.GetODE2Coordinates_t())
+        nb, ns = self._idx6.shape[0], st.s.size
+        axis, vel, omega, c2 = (np.empty((nb, ns, 3)) for _ in range(4))
+        frame = np.empty((nb, ns, 3, 3))
+        cached = self._station_arrays.get(id(st))
+        if cached is None or cached[0] is not st:
+            cached = self._station_arrays[id(st)] = (
+                st, np.ascontiguousarray(st.element, dtype=np.int64),
+                np.ascontiguousarray(st.xi, dtype=float),
+                np.ascontiguousarray(st.ref_c2 - st.ref_axis), np.ascontiguousarray(st.ref_frame))
+        _, element, xi, arm, ref_frame = cached
+        interpolate_sections(np.ascontiguousarray(q, dtype=float),
+                             np.ascontiguousarray(qt, dtype=float), self._idx6, self.ref_pos,
+                             self.ref_ang, self._ref_rot_T, element, xi, arm, ref_frame,
+                             axis, vel, omega, c2, frame)
+        return axis, vel, omega, c2, frame
 
     def kinematics(self, st: Stations) -> BladeKinematics:
         """Section kinematics at the stations, ground frame (see :class:`BladeKinematics`).
@@ -540,18 +549,21 @@ class RotorModel:
         if cache is not None and cache[0] == key and np.array_equal(cache[1], q) \
                 and np.array_equal(cache[2], qt):
             return cache[3]
-        kin = self._kinematics(st)
+        kin = self._kinematics(st, q, qt)
         for a in (kin.position, kin.frame, kin.velocity, kin.angular_velocity, kin.axis_position):
             a.flags.writeable = False
         self._kinematics_cache = (key, q, qt, kin)
         return kin
 
-    def _kinematics(self, st: Stations) -> BladeKinematics:
-        axis, vel_axis, omega, c2, frame = self._interp(st)
-        vel = vel_axis + _cross(omega, c2 - axis)
+    def _kinematics(self, st: Stations, q=None, qt=None) -> BladeKinematics:
+        if q is None:
+            sd = self.mbs.systemData
+            q, qt = np.asarray(sd.GetODE2Coordinates()), np.asarray(sd.GetODE2Coordinates_t())
+        axis, vel, omega, c2, frame = self._interp(st, q, qt)
         Rg = self.R_ground
         RgT = Rg.T
-        psi = self.azimuth
+        h = self._hub_index
+        psi = float(q[h + 3])
         centre, shaft = self.hub_position_and_axis()
         return BladeKinematics(
             time=self.time,
@@ -559,12 +571,12 @@ class RotorModel:
             frame=Rg @ frame,
             velocity=vel @ RgT,
             angular_velocity=omega @ RgT,
-            azimuth=psi, rotor_speed=self.rotor_speed,
+            azimuth=psi, rotor_speed=float(qt[h + 3]),
             rotor_acceleration=self.rotor_acceleration,
             shaft_axis=shaft, rotor_centre=centre,
             blade_azimuth=psi + self.blade_azimuth0,
             axis_position=self.rotor_centre + axis @ RgT,
-            hub_rotation=self.hub_rotation())
+            hub_rotation=rxyz_matrix(np.array([q[h + 3], q[h + 4], q[h + 5]], float)))
 
     def hub_rotation(self) -> np.ndarray:
         """Rotation of the hub node from its reference orientation (model frame, [3,3])."""

@@ -92,6 +92,47 @@ def test_rigid_spin_kinematics(nrel):
     np.testing.assert_allclose(r, 1.5 + np.hypot(61.5, 0.1201), rtol=2e-4)
 
 
+def _sections_numpy(model, st):
+    """Independent reference for the compiled section kinematics: the same interpolation with
+    the vectorised rotation helpers (node rotations along the geodesic between the nodes)."""
+    from structures.rotations import interpolate_rotation
+
+    pos, R, v, w = model.node_state()
+    e, xi = st.element, st.xi
+    N0, N1 = (1.0 - xi)[None, :, None], xi[None, :, None]
+    axis = N0 * pos[:, e] + N1 * pos[:, e + 1]
+    omega = N0 * w[:, e] + N1 * w[:, e + 1]
+    D = R @ np.swapaxes(model.ref_rot, -1, -2)
+    Dm = interpolate_rotation(D[:, e], D[:, e + 1], np.broadcast_to(xi, D[:, e].shape[:2]))
+    c2 = axis + (Dm @ (st.ref_c2 - st.ref_axis)[..., None])[..., 0]
+    vel = N0 * v[:, e] + N1 * v[:, e + 1] + np.cross(omega, c2 - axis)
+    return axis, vel, omega, c2, Dm @ st.ref_frame
+
+
+def test_compiled_section_kinematics_match_numpy_at_a_deformed_moving_state(nrel):
+    cfg = StructureConfig(n_elements=10, damping=False)
+    model = build_rotor(syn.NREL_HTC, cfg, hub="free", rotor_speed_rpm=12.1, prestressed=False)
+    st = model.stations(np.linspace(0.0, model.blade.length, 23))
+    sd = model.mbs.systemData
+    rng = np.random.default_rng(3)
+    q, qt = np.array(sd.GetODE2Coordinates()), np.array(sd.GetODE2Coordinates_t())
+    # large deflections and rotations (up to ~0.3 rad relative between nodes) and rates
+    q[model._idx6[..., :3]] += rng.normal(0.0, 0.5, model._idx6[..., :3].shape)
+    q[model._idx6[..., 3:]] += rng.normal(0.0, 0.3, model._idx6[..., 3:].shape)
+    qt[model._idx6] += rng.normal(0.0, 1.0, model._idx6.shape)
+    sd.SetODE2Coordinates(q.tolist())
+    sd.SetODE2Coordinates_t(qt.tolist())
+    got = model._interp(st)
+    ref = _sections_numpy(model, st)
+    for a, b in zip(got, ref):
+        np.testing.assert_allclose(a, b, rtol=0, atol=1e-12 * max(1.0, float(np.abs(b).max())))
+    kin = model.kinematics(st)
+    Rg = model.R_ground
+    np.testing.assert_allclose(kin.frame, Rg @ ref[4], atol=1e-13)
+    np.testing.assert_allclose(kin.velocity, ref[1] @ Rg.T, atol=1e-11)
+    assert kin.azimuth == q[model._hub_index + 3] and kin.rotor_speed == qt[model._hub_index + 3]
+
+
 def test_load_lumping_conserves_force_and_moment(nrel):
     cfg = StructureConfig(n_elements=9, damping=False, tilt_deg=5.0, cone_deg=2.5)
     model = build_rotor(syn.NREL_HTC, cfg, hub="free")
