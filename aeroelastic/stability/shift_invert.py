@@ -96,7 +96,7 @@ def arnoldi(solve, v0: np.ndarray, size: int):
     for j in range(size):
         w = solve(V[j])
         for _ in range(2):  # classical Gram-Schmidt, twice
-            c = V[:j + 1].conj() @ w
+            c = (V[:j + 1] @ w.conj()).conj()  # conj(V) w without a conjugated copy of V
             w = w - c @ V[:j + 1]
             H[:j + 1, j] += c
         H[j + 1, j] = np.linalg.norm(w)

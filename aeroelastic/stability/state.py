@@ -122,11 +122,21 @@ class AeroCodec:
             i += n
         return out
 
+    def _get(self, state, path):
+        for name in path:
+            state = getattr(state, name)
+        return state
+
     def flatten(self, state):
-        leaves = dict(_leaves(state))
-        blade = np.concatenate([(leaves[p] if ax == 0 else np.moveaxis(leaves[p], ax, 0))
-                                .reshape(self.nb, -1) for p, _, ax in self.blade_fields], axis=1)
-        coll = (np.concatenate([leaves[p].ravel() for p, _ in self.collective_fields])
+        paths = getattr(self, "_paths", None)
+        if paths is None:  # attribute chains of the fields (cheaper than walking the tree)
+            paths = self._paths = ([p.split(".") for p, _, _ in self.blade_fields],
+                                   [p.split(".") for p, _ in self.collective_fields])
+        blade = np.concatenate([(a if ax == 0 else np.moveaxis(a, ax, 0)).reshape(self.nb, -1)
+                                for a, ax in ((self._get(state, p), f[2])
+                                              for p, f in zip(paths[0], self.blade_fields))],
+                               axis=1)
+        coll = (np.concatenate([self._get(state, p).ravel() for p in paths[1]])
                 if self.collective_fields else np.zeros(0))
         return blade, coll
 
