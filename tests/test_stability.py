@@ -596,3 +596,59 @@ def test_modes_are_tracked_across_a_skipped_rotor_speed(monkeypatch):
     assert s["complete"] and [f["rpm"] for f in s["failed_operating_points"]] == [16.0]
     assert s["critical_rotor_speed_rpm"] == pytest.approx(17.5)
     assert len(s["modes"]) == 2  # two families, not new ones after the gap
+
+
+def test_relaxation_holds_the_speed_and_keeps_the_fixed_point(small):
+    """The operating point's relaxation (plain coupled steps, the rotor speed held: the
+    fallback where Newton stalls on a kink of the step) leaves the fixed point where it is and
+    pulls a disturbed state back onto it: from the operating point with its blade-tip flap
+    velocity disturbed, 200 steps later the residual is back below the one of the disturbed
+    state by a factor 10, the rotor speed exactly the held one."""
+    from aeroelastic.stability.operating_point import _residual, relax
+
+    op, step, lz = small["op"], small["step"], small["lz"]
+    omega = op.rpm * math.pi / 30.0
+    ch = lz.chart(op.state)
+    _, _, norm0, _, _ = _residual(step, lz, op.state, op.wind)
+    s, _, _, norm, k = relax(step, lz, op.state, op.wind, 50, omega, tolerance=norm0 * 1.001)
+    assert k == 1 and norm == pytest.approx(norm0)  # at the fixed point: nothing to do
+    x = np.zeros(ch.size)
+    m, seg = ch.n_blade, ch.segments()
+    flap_velocity = seg["struct"].start + (ch.nn - 2) * 12 + 6  # tip node, local x velocity
+    for b in range(ch.nb):
+        x[b * m + flap_velocity] = 1e-3  # m/s, all blades alike
+    disturbed = ch.state(x)
+    _, _, norm_d, _, _ = _residual(step, lz, disturbed, op.wind)
+    s, ch2, r, norm, k = relax(step, lz, disturbed, op.wind, 200, omega)
+    assert k == 200
+    assert norm < 0.1 * norm_d
+    assert float(s.qt[step.model._hub_index + 3]) == pytest.approx(omega, rel=1e-12)
+
+
+@pytest.mark.slow
+def test_nw_cold_operating_point_where_newton_alone_stalls():
+    """Small rotor, nw, 15 rpm, cold start: Newton alone stalls (residual 856 at 4.954 m/s,
+    measured with ``max_relaxations=0``); with the relaxation by plain coupled steps it
+    converges to a torque balance."""
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability import linear
+    from aeroelastic.stability.operating_point import OperatingPointError, find_operating_point
+
+    case = load_case(case_data_dir() / "runaway.toml",
+                     ["aero.model=nw", "structure.n_elements=6", "aero.n_sections=10"])
+    with threadpool_limits(limits=1):
+        for relaxations in (0, 6):
+            step = linear.CoupledStep(case, 15.0, 1.0)
+            try:
+                lz = linear.Linearizer(step)
+                if relaxations == 0:
+                    with pytest.raises(OperatingPointError, match="15.00 rpm"):
+                        find_operating_point(step, 15.0, linearizer=lz, max_relaxations=0)
+                else:
+                    op, _ = find_operating_point(step, 15.0, linearizer=lz)
+            finally:
+                step.close()
+    assert op.relaxations >= 1
+    assert op.residual < 1.0 and abs(op.rotor_acceleration) < 1e-4
+    assert 15.0 < op.tip_speed_ratio < 24.0

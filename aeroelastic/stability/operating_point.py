@@ -25,8 +25,29 @@ edgewise modes settle with time constants of 20-50 s, i.e. thousands of coupled 
    Newton step and Newton 5-8 steps (base rotor, 18 rpm: 12 s instead of 43 s, same machine,
    loaded).
 
+3. when a Newton step lowers the residual no more (even halved 5 times): ``relax_steps`` (300)
+   plain coupled steps from the iterate at its wind, the rotor speed held (the state spun back
+   to Omega after each step), then Newton again from the last of them (at most
+   ``max_relaxations`` times). Why: the coupled step is not smooth in some states, and the
+   model's own settling passes the kinks where a Newton step with finite-difference
+   derivatives taken on one side of them does not. Measured (base rotor, nw, 20 rpm continued
+   from 19, where Newton alone stalled at residual 965 after 3 steps): the largest
+   components were the dynamic-stall separation point ``airfoil.separation`` of a mid-span
+   section and the sectional coupling factor of section 37. Stepping the model from that
+   iterate, the separation point went 0.992 -> 1.000 (onto the ``min(1, .)`` of the static
+   separation function ``f_st``: the fixed point lies on the kink) and the coupling factor of
+   section 37 0.943 -> 0.970 in 290 steps (its lag tau_1, ~2.5 s; the clip [0.5, 1] of the
+   seed, 3.2.1, is active at the fixed point only at the tip sections 38-39, k = 0.514, 0.5,
+   where it is flat), the residual falling monotonically 367 -> 46: a fixed point exists, the
+   model settles onto it. After 379 plain steps in two relaxations Newton converged (6.750
+   m/s). Cold starts fail the same way from further away: the presettle, with the blades
+   frozen undeformed, gives 7.48 m/s against 6.75 at 20 rpm, the first Newton step overshoots
+   to 5.56 m/s and stalls; two relaxations (600 steps, a structural transient) put it where
+   Newton converges. Where Newton alone converges the path is the old one, unchanged.
+
 An operating point that does not converge raises :class:`OperatingPointError` naming the rotor
-speed.
+speed and the largest residual components by state group (:func:`residual_groups`), with the
+last iterate.
 """
 from __future__ import annotations
 
@@ -43,7 +64,11 @@ from aeroelastic.stability.state import RotorState
 
 
 class OperatingPointError(RuntimeError):
-    pass
+    """No torque balance found; ``state``/``wind``: the last iterate (if any)."""
+
+    def __init__(self, message: str, state: RotorState | None = None, wind: float | None = None):
+        super().__init__(message)
+        self.state, self.wind = state, wind
 
 
 #: residual (in finite-difference steps) at which a Newton step that lowers it no more is the
@@ -66,6 +91,8 @@ class OperatingPoint:
     tip_speed_ratio: float = math.nan
     krylov_products: int = 0  # GMRES products (one coupled step each)
     coupled_steps: int = 0
+    relaxations: int = 0  # Newton stalled: relaxations by plain coupled steps
+    relaxation_steps: int = 0  # their coupled steps
 
 
 def aero_torque(loads, blade) -> float:
@@ -121,6 +148,34 @@ def _sym_project(ch, x):
     return np.r_[blades.mean(axis=0), x[nb * m:]], float(np.max(np.ptp(blades, axis=0)))
 
 
+def residual_groups(ch, r: np.ndarray, scale: np.ndarray, top: int = 4) -> list:
+    """The largest components of a symmetric residual ``r / scale`` by state group:
+    ``[(group, max |r / scale|, index in the group)]``, largest first (structure, accelerations,
+    each aero field of the blade, the collective states and far-wake fields)."""
+    seg = ch.segments()
+    groups = [("structure", seg["struct"]), ("accelerations", seg["accel"])]
+    a0 = seg["aero"].start
+    groups += [(p, slice(a0 + s.start, a0 + s.stop)) for p, s in ch.codec.blade_slices().items()]
+    m = ch.n_blade
+    groups.append(("rotor speed, hub and generator", slice(m, m + ch.n_struct_collective)))
+    i = m + ch.n_struct_collective
+    for (p, _), n in zip(ch.codec.collective_fields, ch.codec.collective_sizes):
+        groups.append((p, slice(i, i + n)))
+        i += n
+    out = []
+    for name, sl in groups:
+        v = np.abs(r[sl] / scale[sl])
+        if v.size:
+            j = int(np.argmax(v))
+            out.append((name, float(v[j]), j))
+    out.sort(key=lambda g: -g[1])
+    return out[:top]
+
+
+def _groups_text(groups) -> str:
+    return ", ".join(f"{n}[{j}] {v:.3g}" for n, v, j in groups)
+
+
 def _sym_expand(ch, z):
     nb, m = ch.nb, ch.n_blade
     return np.r_[np.tile(z[:m], nb), z[m:]]
@@ -171,7 +226,8 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
                          wind0: float | None = None, linearizer: Linearizer | None = None,
                          lin=None, max_iterations: int = 30,
                          tolerance: float = 0.05, quiet: bool = True, hold: str = "rpm",
-                         krylov_tolerance: float = 1e-3, max_krylov: int = 60):
+                         krylov_tolerance: float = 1e-3, max_krylov: int = 60,
+                         relax_steps: int = 300, max_relaxations: int = 6):
     """Newton-Krylov on the fixed point (module docstring). Returns ``(OperatingPoint, the
     preconditioner's by-parts symmetric Jacobian)``; ``start``/``wind0``/``lin`` continue from a
     neighbouring speed (``lin``: its returned Jacobian, reused as preconditioner).
@@ -183,7 +239,9 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
     tolerance ``krylov_tolerance``), its products by directional finite differences of one
     coupled step each, preconditioned by the by-parts Jacobian (recomputed once when the
     solve fails or the residual stops falling); a step that does not lower the residual is
-    halved (up to 5 times)."""
+    halved (up to 5 times), and when that fails too the model relaxes by ``relax_steps``
+    plain coupled steps, the rotor speed held (module docstring, item 3), up to
+    ``max_relaxations`` times."""
     if hold not in ("rpm", "wind"):
         raise ValueError(f"hold must be 'rpm' or 'wind', got {hold!r}")
     if hold == "wind" and wind0 is None:
@@ -198,12 +256,7 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
         wind0 = wind0 or omega * R / 18.0
         state, wind = presettle(step, s0, wind0, secant=4 if hold == "rpm" else 0)
     else:
-        state, wind = start, float(wind0)
-        # the new speed: spin the start state rigidly to omega
-        ch = linz.chart(state)
-        x = np.zeros(ch.size)
-        x[ch.collective_block.start] = omega - ch.omega
-        state = ch.state(x)
+        state, wind = spun(linz, start, omega), float(wind0)  # the new speed, rigidly
     step.wind = wind
     nw_model = step.case.aero.model == "nw"
     sj = lin if getattr(lin, "kept", None) is not None else None
@@ -211,26 +264,26 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
     n_jac = 0
     krylov = 0
 
+    stepped = [None]  # P(x) of the last residual evaluation
+
     def residual(st_, wind_):
-        step.wind = wind_
         try:
-            ch_ = linz.chart(st_)
-            r_full = ch_.local(step.step(st_))
-        except Exception as exc:  # a trial state the structure's Newton cannot step from
-            return None, None, math.inf, str(exc)
+            ch_, r_, n_, asym_, stepped[0] = _residual(step, linz, st_, wind_)
         finally:
             step.wind = wind
-        r_, asym_ = _sym_project(ch_, r_full)
-        return ch_, r_, float(np.max(np.abs(r_ / _sym_project(ch_, ch_.step_sizes())[0]))), asym_
+        return ch_, r_, n_, asym_
 
     ch, r, norm, asym = residual(state, wind)
     if ch is None:
         raise OperatingPointError(f"operating point at {rpm:.2f} rpm: the first step failed: {asym}")
     it = 0
+    n_relax = relax_total = 0
     while True:
         if not quiet:
             print(f"  op {rpm:.2f} rpm it {it}: V = {wind:.5f} m/s, residual {norm:.3g}, "
-                  f"d omega {r[ch.n_blade]:.3g} rad/s, blade asymmetry {asym:.2g}", flush=True)
+                  f"d omega {r[ch.n_blade]:.3g} rad/s, blade asymmetry {asym:.2g}; largest: "
+                  + _groups_text(residual_groups(ch, r, _sym_project(ch, ch.step_sizes())[0])),
+                  flush=True)
         if not np.isfinite(norm):
             raise OperatingPointError(f"operating point at {rpm:.2f} rpm: the step blew up")
         if norm < tolerance:
@@ -238,7 +291,7 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
         if it == max_iterations:
             raise OperatingPointError(
                 f"operating point at {rpm:.2f} rpm: no torque balance after {max_iterations} "
-                f"Newton iterations (residual {norm:.3g}, wind {wind:.3f} m/s)")
+                f"Newton iterations (residual {norm:.3g}, wind {wind:.3f} m/s)", state, wind)
         unknown = ch.n_blade  # the rotor-speed slot: the wind in it for hold = "rpm"
         scale, _ = _sym_project(ch, ch.step_sizes())
         dv = 1e-4 * wind
@@ -305,9 +358,29 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
         else:
             if norm < NOISE_RESIDUAL:  # at the noise of the converged steps: done
                 break
-            raise OperatingPointError(
-                f"operating point at {rpm:.2f} rpm: the Newton step does not lower the residual "
-                f"{norm:.3g} (wind {wind:.3f} m/s)")
+            if n_relax >= max_relaxations:
+                raise OperatingPointError(
+                    f"operating point at {rpm:.2f} rpm: the Newton step does not lower the "
+                    f"residual {norm:.3g} (wind {wind:.3f} m/s) after {n_relax} relaxations by "
+                    "plain coupled steps; largest: "
+                    + _groups_text(residual_groups(ch, r, _sym_project(ch, ch.step_sizes())[0])),
+                    state, wind)
+            # Newton stalls (a kink of a non-smooth state): let the model settle by itself
+            try:
+                trial, ch_t, r_t, norm_t, k = relax(step, linz, state, wind, relax_steps,
+                                                    omega if hold == "rpm" else None, tolerance)
+            finally:
+                step.wind = wind
+            if ch_t is None:
+                raise OperatingPointError(f"operating point at {rpm:.2f} rpm: a plain coupled "
+                                          "step failed", state, wind)
+            n_relax += 1
+            relax_total += k
+            asym_t, dwind = asym, 0.0
+            pre = None  # the wind column at the new state
+            if not quiet:
+                print(f"    Newton stalls: {k} plain coupled steps, residual {norm:.3g} -> "
+                      f"{norm_t:.3g}", flush=True)
         state, wind = trial, wind + dwind
         ch, r, norm, asym = ch_t, r_t, norm_t, asym_t
         step.wind = wind
@@ -317,12 +390,58 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
     op = OperatingPoint(rpm=rpm, wind=wind, state=state, residual=norm,
                         rotor_acceleration=float(r[ch.n_blade]) / step.dt, iterations=it,
                         jacobians=n_jac, wall_time=time.perf_counter() - tic,
-                        krylov_products=krylov,
+                        krylov_products=krylov, relaxations=n_relax, relaxation_steps=relax_total,
                         coupled_steps=step.counts["coupled"] - steps0)
     d = step.rotor.deflections(_kinematics(step, state))
     op.tip_flap, op.tip_torsion = float(d.flap[0, -1]), float(d.torsion[0, -1])
     op.tip_speed_ratio = omega * R / wind
     return op, sj
+
+
+def _residual(step: CoupledStep, linz: Linearizer, state: RotorState, wind: float):
+    """One coupled step from ``state`` at ``wind``: ``(chart, symmetric residual P(x) - x, its
+    largest component in finite-difference steps, blade asymmetry, P(x))``; a state the
+    structure's Newton cannot step from gives ``(None, None, inf, message, None)``."""
+    step.wind = wind
+    try:
+        ch = linz.chart(state)
+        out = step.step(state)
+        r_full = ch.local(out)
+    except Exception as exc:  # a trial state the structure's Newton cannot step from
+        return None, None, math.inf, str(exc), None
+    r, asym = _sym_project(ch, r_full)
+    return ch, r, float(np.max(np.abs(r / _sym_project(ch, ch.step_sizes())[0]))), asym, out
+
+
+def spun(linz: Linearizer, state: RotorState, omega: float) -> RotorState:
+    """``state`` spun rigidly to the rotor speed ``omega`` (rad/s)."""
+    ch = linz.chart(state)
+    x = np.zeros(ch.size)
+    x[ch.collective_block.start] = omega - ch.omega
+    return ch.state(x)
+
+
+def relax(step: CoupledStep, linz: Linearizer, state: RotorState, wind: float, n_steps: int,
+          omega: float | None = None, tolerance: float = 0.0):
+    """Plain coupled steps from ``state`` at ``wind``: the model settling by itself, which
+    passes the kinks of its non-smooth states (module docstring, item 3); with ``omega`` the
+    rotor speed held (the state spun back to it before each step). Stops after ``n_steps``
+    steps or when the residual is below ``tolerance``. Returns the last state, its chart,
+    symmetric residual and largest component (finite-difference steps), and the number of
+    steps (chart ``None`` if the first step failed)."""
+    s = state
+    out = (state, None, None, math.inf, 0)
+    for k in range(1, n_steps + 1):
+        if omega is not None:
+            s = spun(linz, s, omega)
+        ch, r, norm, _, nxt = _residual(step, linz, s, wind)
+        if ch is None or not np.isfinite(norm):
+            break
+        out = (s, ch, r, norm, k)
+        if norm < tolerance:
+            break
+        s = nxt
+    return out
 
 
 def _kinematics(step, state):
