@@ -586,6 +586,8 @@ def test_modes_are_tracked_across_a_skipped_rotor_speed(monkeypatch):
                 for i, (v, zi) in enumerate(zip(shapes, z))], np.zeros(2)
 
     monkeypatch.setattr(an_mod, "find_operating_point", fake_op)
+    monkeypatch.setattr(an_mod, "continued_operating_point",
+                        lambda step, rpm, base, **kw: fake_op(step, rpm, start=base.state))
     monkeypatch.setattr(an_mod, "coupled_blocks", lambda lz, state: starts[-1][0])
     monkeypatch.setattr(an_mod, "eigen_modes", fake_modes)
     an = an_mod.StabilityAnalysis(load_case(case_data_dir() / "runaway.toml", SMALL), quiet=True)

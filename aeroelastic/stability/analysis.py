@@ -25,7 +25,8 @@ from aeroelastic.config import CaseConfig, to_table
 from aeroelastic.stability.harmonic import matrix_free_modes
 from aeroelastic.stability.linear import CoupledStep, Linearizer, coupled_blocks, coupled_jacobian
 from aeroelastic.stability.modes import eigen_modes, track
-from aeroelastic.stability.operating_point import OperatingPointError, find_operating_point
+from aeroelastic.stability.operating_point import (OperatingPointError, continued_operating_point,
+                                                  find_operating_point)
 from aeroelastic.stability.state import RotorState, rotate_state
 
 CSV_COLUMNS = ["rpm", "wind_speed_m_s", "mode", "label", "frequency_hz", "damping_ratio",
@@ -60,6 +61,8 @@ def zero_crossings(rpm: np.ndarray, damping: np.ndarray) -> list[float]:
 
 
 METHODS = ("matrix-free", "dense")
+#: a cold start that fails is replaced by one this many rpm lower, continued up
+COLD_START_BELOW = (4.0, 8.0)
 
 
 class StabilityAnalysis:
@@ -98,10 +101,35 @@ class StabilityAnalysis:
         self.step = CoupledStep(self.case, rpm, 1.0)
         self.linearizer = Linearizer(self.step)
 
+    def _cold_operating_point(self, rpm):
+        """The operating point of ``rpm`` from the model's centrifugal equilibrium (a cold
+        start, :func:`find_operating_point`); if that fails, from a cold start
+        :data:`COLD_START_BELOW` rpm lower continued up to ``rpm``
+        (:func:`continued_operating_point`)."""
+        self._new_step(rpm)
+        try:
+            return find_operating_point(self.step, rpm, linearizer=self.linearizer)
+        except (OperatingPointError, RuntimeError) as first:
+            error = first
+        for below in COLD_START_BELOW:
+            low = rpm - below
+            if low <= 0.0:
+                break
+            self._log(f"stability: {error}; a cold start at {low:.2f} rpm continued up instead")
+            self._new_step(low)
+            try:
+                base, lin = find_operating_point(self.step, low, linearizer=self.linearizer)
+                return continued_operating_point(self.step, rpm, base,
+                                                 linearizer=self.linearizer, lin=lin)
+            except (OperatingPointError, RuntimeError) as exc:
+                error = exc
+        raise error
+
     def run(self, rpms, out_dir: Path | None = None) -> list[dict]:
         """Every rotor speed of ``rpms``; with ``out_dir`` the outputs are written after each
         one (a long ``nw`` curve stopped early keeps the speeds done)."""
-        prev = None  # (state, wind, by-parts symmetric Jacobian, modes)
+        prev = None  # (operating point, -, by-parts symmetric Jacobian, modes)
+        before = None  # the operating point before prev's (the secant predictor of the wind)
         self.requested_rpm = [float(r) for r in rpms]
         self.complete = False
         next_family = 0
@@ -110,11 +138,13 @@ class StabilityAnalysis:
             tic = time.perf_counter()
             try:
                 if prev is None or prev[0] is None:
-                    self._new_step(rpm)
-                    op, lin = find_operating_point(self.step, rpm, linearizer=self.linearizer)
+                    op, lin = self._cold_operating_point(rpm)
+                    before = None
                 else:
-                    op, lin = find_operating_point(self.step, rpm, start=prev[0], wind0=prev[1],
-                                                   linearizer=self.linearizer, lin=prev[2])
+                    op, lin = continued_operating_point(self.step, rpm, prev[0],
+                                                        linearizer=self.linearizer, lin=prev[2],
+                                                        previous=before)
+                    before = prev[0]
             except (OperatingPointError, RuntimeError) as exc:
                 self._log(f"stability: {exc}; this rotor speed is skipped")
                 self.failures.append({"rpm": float(rpm), "error": str(exc)})
@@ -146,7 +176,7 @@ class StabilityAnalysis:
                       f"{len(modes)} modes, least damped "
                       + (f"{least.label} {least.frequency_hz:.3f} Hz {100 * least.damping_ratio:+.3f} %"
                          if least else "-") + f"  [{wall:.0f} s]")
-            prev = (op.state, op.wind, lin_parts, modes)
+            prev = (op, None, lin_parts, modes)
             if out_dir is not None:
                 self.write(out_dir)
         self.complete = True

@@ -398,6 +398,44 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
     return op, sj
 
 
+def continued_operating_point(step: CoupledStep, rpm: float, base: OperatingPoint, *,
+                              linearizer: Linearizer, lin=None,
+                              previous: OperatingPoint | None = None, min_step: float = 0.25,
+                              quiet: bool = True, **kw):
+    """The operating point at ``rpm`` continued from ``base`` (a neighbouring speed's): the
+    state spun to the new speed, the wind predicted by the secant through ``previous`` and
+    ``base`` (if given). Where that Newton solve fails, the rpm step is halved (down to
+    ``min_step`` rpm) and the intermediate speeds solved first, each continued from the last
+    (the secant through the last two). Returns ``(OperatingPoint, by-parts Jacobian)`` as
+    :func:`find_operating_point`; raises :class:`OperatingPointError` naming ``rpm``."""
+    cur, prev = base, previous
+    at = base.rpm
+    h = rpm - at
+    while True:
+        r_try = rpm if abs(rpm - at) <= abs(h) * (1 + 1e-9) else at + h
+        wind = cur.wind
+        if prev is not None and abs(cur.rpm - prev.rpm) > 1e-9:
+            wind += (cur.wind - prev.wind) / (cur.rpm - prev.rpm) * (r_try - cur.rpm)
+        try:
+            op, lin = find_operating_point(step, r_try, start=cur.state, wind0=wind,
+                                           linearizer=linearizer, lin=lin, quiet=quiet, **kw)
+        except OperatingPointError as exc:
+            h *= 0.5
+            if abs(h) < min_step:
+                raise OperatingPointError(
+                    f"operating point at {rpm:.2f} rpm: continuation from {base.rpm:.2f} rpm "
+                    f"stops at {r_try:.3f} rpm (rpm step {2 * h:.3g}): {exc}",
+                    exc.state, exc.wind) from exc
+            if not quiet:
+                print(f"  continuation: {r_try:.3f} rpm failed, rpm step halved to {h:.3g}",
+                      flush=True)
+            continue
+        if r_try == rpm:
+            return op, lin
+        prev, cur, at = cur, op, r_try
+        h = 2.0 * h  # the step that worked, doubled (capped at the target above)
+
+
 def _residual(step: CoupledStep, linz: Linearizer, state: RotorState, wind: float):
     """One coupled step from ``state`` at ``wind``: ``(chart, symmetric residual P(x) - x, its
     largest component in finite-difference steps, blade asymmetry, P(x))``; a state the
