@@ -612,7 +612,8 @@ def test_relaxation_holds_the_speed_and_keeps_the_fixed_point(small):
     omega = op.rpm * math.pi / 30.0
     ch = lz.chart(op.state)
     _, _, norm0, _, _ = _residual(step, lz, op.state, op.wind)
-    s, _, _, norm, k = relax(step, lz, op.state, op.wind, 50, omega, tolerance=norm0 * 1.001)
+    s, _, _, norm, k, diverged = relax(step, lz, op.state, op.wind, 50, omega,
+                                       tolerance=norm0 * 1.001)
     assert k == 1 and norm == pytest.approx(norm0)  # at the fixed point: nothing to do
     x = np.zeros(ch.size)
     m, seg = ch.n_blade, ch.segments()
@@ -621,8 +622,8 @@ def test_relaxation_holds_the_speed_and_keeps_the_fixed_point(small):
         x[b * m + flap_velocity] = 1e-3  # m/s, all blades alike
     disturbed = ch.state(x)
     _, _, norm_d, _, _ = _residual(step, lz, disturbed, op.wind)
-    s, ch2, r, norm, k = relax(step, lz, disturbed, op.wind, 200, omega)
-    assert k == 200
+    s, ch2, r, norm, k, diverged = relax(step, lz, disturbed, op.wind, 200, omega)
+    assert k == 200 and not diverged
     assert norm < 0.1 * norm_d
     assert float(s.qt[step.model._hub_index + 3]) == pytest.approx(omega, rel=1e-12)
 

@@ -74,6 +74,10 @@ class OperatingPointError(RuntimeError):
 #: residual (in finite-difference steps) at which a Newton step that lowers it no more is the
 #: noise of the converged coupled step (near wake: ~0.2), not a failure
 NOISE_RESIDUAL = 1.0
+#: a relaxation whose residual ends above this many times its start diverges (stopped early
+#: at RELAX_BLOWUP times)
+RELAX_DIVERGENCE = 20.0
+RELAX_BLOWUP = 1000.0
 
 
 @dataclass
@@ -367,13 +371,21 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
                     state, wind)
             # Newton stalls (a kink of a non-smooth state): let the model settle by itself
             try:
-                trial, ch_t, r_t, norm_t, k = relax(step, linz, state, wind, relax_steps,
-                                                    omega if hold == "rpm" else None, tolerance)
+                trial, ch_t, r_t, norm_t, k, diverged = relax(
+                    step, linz, state, wind, relax_steps, omega if hold == "rpm" else None,
+                    tolerance)
             finally:
                 step.wind = wind
             if ch_t is None:
                 raise OperatingPointError(f"operating point at {rpm:.2f} rpm: a plain coupled "
                                           "step failed", state, wind)
+            if diverged and norm_t >= norm:
+                raise OperatingPointError(
+                    f"operating point at {rpm:.2f} rpm: the Newton step does not lower the "
+                    f"residual {norm:.3g} (wind {wind:.3f} m/s), and plain coupled steps from "
+                    f"there diverge (the symmetric dynamics unstable about it); largest: "
+                    + _groups_text(residual_groups(ch, r, _sym_project(ch, ch.step_sizes())[0])),
+                    state, wind)
             n_relax += 1
             relax_total += k
             asym_t, dwind = asym, 0.0
@@ -401,16 +413,17 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
 def continued_operating_point(step: CoupledStep, rpm: float, base: OperatingPoint, *,
                               linearizer: Linearizer, lin=None,
                               previous: OperatingPoint | None = None, min_step: float = 0.25,
-                              quiet: bool = True, **kw):
+                              max_step: float = 1.0, quiet: bool = True, **kw):
     """The operating point at ``rpm`` continued from ``base`` (a neighbouring speed's): the
     state spun to the new speed, the wind predicted by the secant through ``previous`` and
-    ``base`` (if given). Where that Newton solve fails, the rpm step is halved (down to
-    ``min_step`` rpm) and the intermediate speeds solved first, each continued from the last
-    (the secant through the last two). Returns ``(OperatingPoint, by-parts Jacobian)`` as
-    :func:`find_operating_point`; raises :class:`OperatingPointError` naming ``rpm``."""
+    ``base`` (if given), in rpm steps of at most ``max_step``. Where a Newton solve fails, the
+    rpm step is halved (down to ``min_step`` rpm) and the intermediate speeds solved first,
+    each continued from the last (the secant through the last two). Returns
+    ``(OperatingPoint, by-parts Jacobian)`` as :func:`find_operating_point`; raises
+    :class:`OperatingPointError` naming ``rpm``."""
     cur, prev = base, previous
     at = base.rpm
-    h = rpm - at
+    h = math.copysign(min(abs(rpm - at), max_step), rpm - at)
     while True:
         r_try = rpm if abs(rpm - at) <= abs(h) * (1 + 1e-9) else at + h
         wind = cur.wind
@@ -433,7 +446,7 @@ def continued_operating_point(step: CoupledStep, rpm: float, base: OperatingPoin
         if r_try == rpm:
             return op, lin
         prev, cur, at = cur, op, r_try
-        h = 2.0 * h  # the step that worked, doubled (capped at the target above)
+        h = math.copysign(min(2.0 * abs(h), max_step), h)  # the step that worked, doubled
 
 
 def _residual(step: CoupledStep, linz: Linearizer, state: RotorState, wind: float):
@@ -464,22 +477,34 @@ def relax(step: CoupledStep, linz: Linearizer, state: RotorState, wind: float, n
     """Plain coupled steps from ``state`` at ``wind``: the model settling by itself, which
     passes the kinks of its non-smooth states (module docstring, item 3); with ``omega`` the
     rotor speed held (the state spun back to it before each step). Stops after ``n_steps``
-    steps or when the residual is below ``tolerance``. Returns the last state, its chart,
-    symmetric residual and largest component (finite-difference steps), and the number of
-    steps (chart ``None`` if the first step failed)."""
+    steps, when the residual is below ``tolerance`` or above :data:`RELAX_BLOWUP` times its
+    start. It diverges (the symmetric dynamics unstable there) if it ends above
+    :data:`RELAX_DIVERGENCE` times its start (the lightly damped structure makes the residual
+    of a settling relaxation oscillate: up to 9 times its start measured). Returns the last
+    state (diverged: the one of the lowest residual), its chart, symmetric residual
+    and largest component (finite-difference steps), the number of steps, and whether it
+    diverged (chart ``None`` if the first step failed)."""
     s = state
     out = (state, None, None, math.inf, 0)
+    best, start = out, None
     for k in range(1, n_steps + 1):
         if omega is not None:
             s = spun(linz, s, omega)
         ch, r, norm, _, nxt = _residual(step, linz, s, wind)
         if ch is None or not np.isfinite(norm):
-            break
+            return (*best, True) if best[1] is not None else (*out, True)
         out = (s, ch, r, norm, k)
+        start = norm if start is None else start
+        if norm < best[3]:
+            best = out
         if norm < tolerance:
             break
+        if norm > RELAX_BLOWUP * start:
+            return (*best, True)
         s = nxt
-    return out
+    if out[3] > RELAX_DIVERGENCE * start:
+        return (*best, True)
+    return (*out, False)
 
 
 def _kinematics(step, state):
