@@ -382,3 +382,29 @@ def test_compiled_annular_step_equals_the_general_grid_code(options):
     for f in dataclasses.fields(s_fast):
         np.testing.assert_allclose(getattr(s_fast, f.name), getattr(s_gen, f.name), rtol=1e-12,
                                    atol=1e-14, err_msg=f.name)
+
+
+@pytest.mark.parametrize("options", [FarWakeOptions(mode="nw"), FarWakeOptions(mode="bem")])
+def test_advance_of_the_rotor_model_is_the_step_without_its_record(options):
+    """``FarWake.advance`` (the rotor model's path: arrays, no input record) gives the same
+    induction, coupling factors and states as ``step``, to the bit, and the same v_inf error."""
+    rng = np.random.default_rng(5)
+    a, b = FarWake(CALC_R, R, NB, options), FarWake(CALC_R, R, NB, options)
+    assert a.compiled
+    s_a = s_b = a.initial_state()
+    for i in range(20):
+        inputs = _inputs(ct=rng.uniform(0.3, 1.4, SHAPE), phi=rng.uniform(0.05, 0.5, SHAPE),
+                         a_nw=rng.uniform(0.0, 0.1, SHAPE), dT=rng.uniform(0.5, 2.0, SHAPE),
+                         cq=rng.uniform(0.0, 0.2, SHAPE), v=V + rng.uniform(-1, 1, SHAPE))
+        out, s_a = a.step(s_a, inputs, 0.05)
+        u, k, s_b = b.advance(s_b, inputs.ct_local, inputs.cq_local, inputs.inflow_angle,
+                              inputs.v_inf, inputs.dT, inputs.w_near_axial, OMEGA, 0.05)
+        assert np.array_equal(u[0], out.u_axial) and np.array_equal(u[1], out.u_tangential)
+        assert np.array_equal(k, out.coupling_factor)
+    for f in dataclasses.fields(s_a):
+        assert np.array_equal(getattr(s_a, f.name), getattr(s_b, f.name)), f.name
+    v = inputs.v_inf.copy()
+    v[1, 2] = np.nan
+    with pytest.raises(FarWakeError, match="v_inf"):
+        b.advance(s_b, inputs.ct_local, None, inputs.inflow_angle, v, inputs.dT, None, OMEGA, 0.05)
+    assert not FarWake(CALC_R, R, NB, FarWakeOptions(check_inputs=True)).compiled
