@@ -875,6 +875,9 @@ class NearWake:
                 self._checked_relaxation = r
                 self._gain = np.ascontiguousarray(np.broadcast_to(1.0 - r_arr, (self.ns,)))
                 self._relaxation_used = float(np.max(r_arr))
+                self._solver_args = (True, opts.wake_geometry_per_iteration,
+                                     float(opts.tolerance), int(opts.max_iterations), self._gain)
+            return self._solver_args
         return (opts.iterate, opts.wake_geometry_per_iteration, float(opts.tolerance),
                 int(opts.max_iterations), self._gain)
 

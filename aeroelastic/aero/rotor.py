@@ -115,6 +115,7 @@ class RotorAero:
         # below and above each trailing point [nv]
         self._trail_below, self._trail_weights = _interpolation_weights(blade.span_calc, blade.span_trail)
         self._fw_cache = None
+        self._polar_table = blade.polars.table  # (lut, angle_offset, alpha_step, n_cells)
         # per-step work arrays: rotor frame (radius, tangential), packed TriangleBasis, v_inf;
         # quasi-steady cl, cd at the final triangle
         self._kinematics_buffers = (np.empty(self.shape), np.empty(self.shape + (3,)),
@@ -180,7 +181,7 @@ class RotorAero:
             w, gamma_dyn, dbeta, tan_phi, tri_iter = self._iteration_buffers
             iterations, status = _near_wake_kernel(
                 basis, u_ax, u_t, state.w_near_axial, state.w_near_tangential, w,
-                self.blade.polars.table, self.blade.chord,
+                self._polar_table, self.blade.chord,
                 circ.x.reshape(-1, 3), circ.gamma_qs, self.circulation._two_over_chord, dt,
                 self._trail_below, self._trail_weights, self.near_wake.trail_r, nw_state.xy,
                 nw.kernel_constants, nw.solver(relaxation), buffers, new, tri_iter, gamma_dyn,
@@ -193,7 +194,7 @@ class RotorAero:
         coeff_qs = self._coefficients_qs
         circ_x = np.empty(self.shape + (3,))
         gamma = np.empty(self.shape)
-        lut, angle_offset, alpha_step, n_cells = self.blade.polars.table
+        lut, angle_offset, alpha_step, n_cells = self._polar_table
         _triangle_circulation_kernel(
             basis, u_ax, u_t, w_ax, w_t, lut, angle_offset, alpha_step, n_cells, self.blade.chord,
             v_circ is None, gamma_qs, tri[2] if v_circ is None else v_circ, circ.x.reshape(-1, 3),

@@ -232,6 +232,12 @@ class UnsteadyAirfoil:
                           1.0 / self.options.tau_separation])
         two_over_c = np.divide(2.0, chord, out=np.full(chord.size, np.inf), where=chord > 0)
         self._decay_exponent = -rates[:, None] * two_over_c  # [4, ns]
+        # the kernel's arguments that are fixed by the model: per section, and from
+        # ``separation_moment`` on (polar lookup and moment-arm tables)
+        self._kernel_constants = (
+            (self._alpha_offset, polars.alpha0, slope, self._inv_slope, self._added_mass,
+             polars.cd0, self._decay_exponent, self.options.min_speed),
+            (self.options.separation_moment, *polars.table, *polars.arm_table))
 
     # ------------------------------------------------------------------ helpers
     def _check(self, name: str, value, shape=None) -> np.ndarray:
@@ -285,15 +291,12 @@ class UnsteadyAirfoil:
             rate_mode = _RATE_PITCH if (opt.added_mass and pitch_rate is not None) else _RATE_NONE
         rate = (self._check("pitch_rate", pitch_rate, shape) if rate_mode == _RATE_PITCH
                 else state.alpha_qs)  # (not read without a pitch rate)
-        lut, angle_offset, alpha_step, n_cells = pol.table
-        arm_values, arm_steps = pol.arm_table
         out = np.empty((11,) + shape)
+        sections, tables = self._kernel_constants
         _unsteady_kernel(
             opt.model == "mhh", alpha_qs, v, float(dt), state.x1, state.x2,
             state.lagged_pressure_lift, state.separation, state.alpha_qs, state.pressure_lift,
-            state.separation_target, self._alpha_offset, pol.alpha0, self._slope, self._inv_slope,
-            self._added_mass, pol.cd0, self._decay_exponent, opt.min_speed, rate_mode, rate,
-            opt.separation_moment, lut, angle_offset, alpha_step, n_cells, arm_values, arm_steps, out)
+            state.separation_target, *sections, rate_mode, rate, *tables, out)
         cl, cd, cm, alpha_eff, x1, x2, x3, x4, clp, f_target = out[:10]
         if opt.model == "attached":
             new = record(AirfoilState, x1, x2, state.lagged_pressure_lift, state.separation,
