@@ -37,13 +37,16 @@ edgewise modes settle with time constants of 20-50 s, i.e. thousands of coupled 
    iterate, the separation point went 0.992 -> 1.000 (onto the ``min(1, .)`` of the static
    separation function ``f_st``: the fixed point lies on the kink) and the coupling factor of
    section 37 0.943 -> 0.970 in 290 steps (its lag tau_1, ~2.5 s; the clip [0.5, 1] of the
-   seed, 3.2.1, is active at the fixed point only at the tip sections 38-39, k = 0.514, 0.5,
-   where it is flat), the residual falling monotonically 367 -> 46: a fixed point exists, the
+   seed, 3.2.1, is active at the fixed point only at the tip section 39, k = 0.5, where it is
+   flat; 0.514 at section 38), the residual falling monotonically 367 -> 46: a fixed point exists, the
    model settles onto it. After 379 plain steps in two relaxations Newton converged (6.750
    m/s). Cold starts fail the same way from further away: the presettle, with the blades
    frozen undeformed, gives 7.48 m/s against 6.75 at 20 rpm, the first Newton step overshoots
    to 5.56 m/s and stalls; two relaxations (600 steps, a structural transient) put it where
-   Newton converges. Where Newton alone converges the path is the old one, unchanged.
+   Newton converges. A relaxation that diverges (base nw, 24 rpm: residual 6e5 -> 1.9e7 in 300
+   steps, the symmetric dynamics unstable there) fails the speed at once, so that the
+   continuation (:func:`continued_operating_point`) halves its rpm step. Where Newton alone
+   converges the path is the old one, unchanged.
 
 An operating point that does not converge raises :class:`OperatingPointError` naming the rotor
 speed and the largest residual components by state group (:func:`residual_groups`), with the
