@@ -655,3 +655,49 @@ def test_nw_cold_operating_point_where_newton_alone_stalls():
     assert op.relaxations >= 1
     assert op.residual < 1.0 and abs(op.rotor_acceleration) < 1e-4
     assert 15.0 < op.tip_speed_ratio < 24.0
+
+
+def _chart_numpy(ch, s):
+    """Independent reference for the compiled chart (structure part): the vectorised rotation
+    helpers of :mod:`structures.rotations`."""
+    from structures.rotations import matrix_to_rotvec, rxyz_angular_velocity, rxyz_matrix
+
+    m = ch.model
+    idx = m._idx6
+    ang = m.ref_ang + s.q[idx[..., 3:]]
+    p, R = m.ref_pos + s.q[idx[..., :3]], rxyz_matrix(ang)
+    v, w = s.qt[idx[..., :3]], rxyz_angular_velocity(ang, s.qt[idx[..., 3:]])
+    d_omega = float(s.qt[m._hub_index + 3]) - ch.omega
+    ex = np.array([1.0, 0.0, 0.0])
+
+    def loc(x):
+        return np.einsum("kji,knj->kni", ch.frames, x)
+
+    parts = [loc(p - ch.p), loc(matrix_to_rotvec(R @ np.swapaxes(ch.R, -1, -2))),
+             loc(v - ch.v - d_omega * np.cross(ex, ch.p)), loc(w - ch.w - d_omega * ex)]
+    nodes = np.concatenate(parts, axis=-1)
+    return np.concatenate([nodes[:, 1:].reshape(ch.nb, -1), nodes[:, 0, 6:12]], axis=1)
+
+
+def test_compiled_chart_matches_the_rotation_helpers_and_inverts():
+    """The chart's structure coordinates (compiled) equal the numpy formulas at a moving,
+    deflected state, and ``state`` inverts ``local`` (structure, accelerations, aero)."""
+    from aeroelastic.stability.linear import CoupledStep, Linearizer
+
+    case = load_case(case_data_dir() / "runaway.toml", SMALL)
+    step = CoupledStep(case, RPM, 6.0)
+    try:
+        ref = step.initial_state()
+        ch = Linearizer(step).chart(ref)
+        rng = np.random.default_rng(7)
+        x = rng.normal(0.0, 1.0, ch.size) * ch.step_sizes() * 1e4  # ~0.1 m, 0.01 rad
+        s = ch.state(x)
+        got = ch.local(s)
+        seg = ch.segments()
+        for k in range(ch.nb):
+            blk = got[ch.blade_block(k)]
+            ref_np = _chart_numpy(ch, s)[k]
+            np.testing.assert_allclose(blk[seg["struct"]], ref_np, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(got, x, rtol=1e-9, atol=1e-13)
+    finally:
+        step.close()

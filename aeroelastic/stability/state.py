@@ -39,6 +39,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from aeroelastic.stability.chart_kernel import chart_structure, chart_structure_inverse
 from structures.htc import rot_x
 from structures.rotations import (matrix_to_rotvec, rotvec_to_matrix, rxyz_angles,
                                   rxyz_angular_velocity, rxyz_matrix)
@@ -208,7 +209,12 @@ class StateChart:
         self.psi = float(reference.q[hub])
         self.omega = float(reference.qt[hub])
         self.frames = np.stack([rot_x(self.psi + a) for a in model.blade_azimuth0])  # [nb,3,3]
-        self.p, self.R, self.v, self.w, self.ang = self._nodes(reference.q, reference.qt)
+        self.p, self.R, self.v, self.w, self.ang = (
+            np.ascontiguousarray(a) for a in self._nodes(reference.q, reference.qt))
+        self._ref_pos = np.ascontiguousarray(model.ref_pos, dtype=float)
+        self._ref_ang = np.ascontiguousarray(model.ref_ang, dtype=float)
+        self._kernel_args = (model._idx6, self._ref_pos, self._ref_ang, self.p, self.R, self.v,
+                             self.w, self.frames)
         self.aero_blade, self.aero_coll = codec.flatten(reference.aero)
 
     def _nodes(self, q, qt):
@@ -232,15 +238,10 @@ class StateChart:
             return np.einsum("kij,knj->kni", FT, x)
 
         if structure:
-            p, R, v, w, _ = self._nodes(s.q, s.qt)
-            spin_v = d_omega * np.cross(ex, self.p)
-            dp = loc(p - self.p)
-            dth = loc(matrix_to_rotvec(R @ np.swapaxes(self.R, -1, -2)))
-            dv = loc(v - self.v - spin_v)
-            dw = loc(w - self.w - d_omega * ex)
-            struct = np.concatenate([
-                np.concatenate([dp, dth, dv, dw], axis=-1)[:, 1:].reshape(nb, -1),
-                dv[:, 0], dw[:, 0]], axis=1)
+            nodes = np.empty((nb, self.nn, 12))
+            chart_structure(np.asarray(s.q, float), np.asarray(s.qt, float), *self._kernel_args,
+                            d_omega, nodes)
+            struct = np.concatenate([nodes[:, 1:].reshape(nb, -1), nodes[:, 0, 6:12]], axis=1)
         else:
             struct = np.zeros((nb, self.n_struct))
         idx = m._idx6
@@ -281,18 +282,9 @@ class StateChart:
 
         q, qt = self.ref.q.copy(), self.ref.qt.copy()
         if d_omega != 0.0 or np.any(st != 0.0):
-            p = self.p + glob(st[..., 0:3])
-            R = rotvec_to_matrix(glob(st[..., 3:6])) @ self.R
-            ang = rxyz_angles(R)
-            ang = self.ang + np.angle(np.exp(1j * (ang - self.ang)))  # branch of the reference
-            v = self.v + glob(st[..., 6:9]) + d_omega * np.cross(ex, self.p)
-            w = self.w + glob(st[..., 9:12]) + d_omega * ex
-            rates = np.linalg.solve(_rates_matrix(ang), w[..., None])[..., 0]
-            idx = m._idx6
-            q[idx[..., :3]] = p - m.ref_pos
-            q[idx[..., 3:]] = ang - m.ref_ang
-            qt[idx[..., :3]] = v
-            qt[idx[..., 3:]] = rates
+            # positions, rotations (Rxyz on the reference's branch), velocities, rates
+            chart_structure_inverse(st, m._idx6, self._ref_pos, self._ref_ang, self.p, self.R,
+                                    self.v, self.w, self.ang, self.frames, d_omega, q, qt)
         qt[hub] = self.omega + d_omega
         ic = 1
         if self.gen_index is not None:
