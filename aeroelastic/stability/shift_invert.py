@@ -39,6 +39,10 @@ ZETA_COVER = 0.2
 ZETA_UNSTABLE = 0.2
 #: ... and above this ground-frame (and rotating-frame) frequency [Hz], up to f_max
 F_MIN = 0.1
+#: Arnoldi vectors per shift. Base rotor, nw, 18 rpm: 50, 70 and 120 need the same shifts (6
+#: symmetric, 8 cyclic) and find the same modes of the region (within 4e-10), 50 at 43 % of the
+#: cost of 120 (the solves dominate); bem blocks: 6 symmetric shifts at 70 against 9 at 120
+KRYLOV = 50
 
 
 class DenseBlock:
@@ -108,7 +112,7 @@ def arnoldi(solve, v0: np.ndarray, size: int):
 
 def shift_invert_eigen(block, dt: float, f_max: float, *, frame_omega: float | None = None,
                        zeta_cover: float = ZETA_COVER, zeta_unstable: float = ZETA_UNSTABLE,
-                       f_min: float = F_MIN, krylov: int = 120, residual_tol: float = 1e-9,
+                       f_min: float = F_MIN, krylov: int = KRYLOV, residual_tol: float = 1e-9,
                        max_shifts: int = 60, seed: int = 0):
     """Eigenpairs ``(mu, vectors, info)`` of ``block`` covering the region of the module
     docstring; ``frame_omega``: the rotor speed for the cyclic block (rotating frame), None for
@@ -128,7 +132,7 @@ def shift_invert_eigen(block, dt: float, f_max: float, *, frame_omega: float | N
     lam_pts = np.log(pts) / dt
     off = frame_omega or 0.0
     rng = np.random.default_rng(seed)
-    mus, vecs, shifts = [], [], []
+    mus, vecs, resid, shifts = [], [], [], []
     reach, target_missed = None, False
     while not covered.all() and len(shifts) < max_shifts:
         free = np.flatnonzero(~covered)
@@ -172,9 +176,10 @@ def shift_invert_eigen(block, dt: float, f_max: float, *, frame_omega: float | N
         reach = r / (abs(mu0) * dt) if r > 0 else None
         mus.append(mu[conv])
         vecs.append(X[:, conv])
+        resid.append(res[conv] / np.maximum(np.abs(mu[conv]), 1.0))
     mu = np.concatenate(mus) if mus else np.zeros(0, complex)
     v = np.hstack(vecs) if vecs else np.zeros((n, 0), complex)
-    mu, v = _merge(mu, v)
+    mu, v = _merge(mu, v, np.concatenate(resid) if resid else np.zeros(0))
     uncovered = int(np.sum(~covered)) + sum(1 for s in shifts if s.get("gave_up"))
     info = {"method": "shift-invert", "shifts": len(shifts), "products": len(shifts) * m,
             "krylov": m, "eigenvalues": int(mu.size), "uncovered_points": uncovered,
@@ -187,10 +192,12 @@ def shift_invert_eigen(block, dt: float, f_max: float, *, frame_omega: float | N
     return mu, v, info
 
 
-def _merge(mu, v, rel=1e-8):
-    """Eigenvalues found from two shifts once (the first found kept)."""
+def _merge(mu, v, residual, rel=1e-8):
+    """Eigenvalues found from two shifts once: the one with the smaller residual kept (the
+    shift nearer to it, whose Ritz pair converged further)."""
     keep = []
-    for i in range(mu.size):
+    for i in np.argsort(residual, kind="stable"):
         if not any(abs(mu[i] - mu[j]) <= rel * abs(mu[i]) for j in keep):
             keep.append(i)
+    keep.sort()
     return mu[keep], v[:, keep]
