@@ -79,6 +79,9 @@ class StabilityAnalysis:
                  method: str = "dense", zeta_cover: float | None = None):
         if method not in METHODS:
             raise ValueError(f"stability method must be one of {METHODS}, got {method!r}")
+        if getattr(case.structure, "support", "rigid") == "turbine" and method != "dense":
+            raise ValueError("structure.support = 'turbine': only the dense method (every "
+                             "column of the step, multi-blade coordinates)")
         self.case = case
         self.f_max = float(f_max)
         self.quiet = quiet
@@ -95,9 +98,20 @@ class StabilityAnalysis:
         if not self.quiet:
             print(msg, flush=True)
 
+    @property
+    def turbine(self) -> bool:
+        """The rotor on the whole turbine: :mod:`.support` (multi-blade coordinates)."""
+        return getattr(self.case.structure, "support", "rigid") == "turbine"
+
     def _new_step(self, rpm):
         if self.step is not None:
             self.step.close()
+        if self.turbine:
+            from aeroelastic.stability.support import TurbineLinearizer, TurbineStep
+
+            self.step = TurbineStep(self.case, rpm, 1.0)
+            self.linearizer = TurbineLinearizer(self.step)
+            return
         self.step = CoupledStep(self.case, rpm, 1.0)
         self.linearizer = Linearizer(self.step)
 
@@ -154,7 +168,15 @@ class StabilityAnalysis:
             t_op = time.perf_counter() - tic
             lin_parts = lin
             info = {}
-            if self.method == "dense":
+            if self.turbine:
+                from aeroelastic.stability.support import turbine_linearisation, turbine_modes
+
+                lin = turbine_linearisation(self.linearizer, op.state)
+                modes, eigs = turbine_modes(lin, self.f_max)
+                info = {"method": "dense, every column, multi-blade coordinates",
+                        "coupled_steps": lin.counts["coupled_steps"], "states": lin.chart.size}
+                del lin
+            elif self.method == "dense":
                 lin = coupled_blocks(self.linearizer, op.state)
                 modes, eigs = eigen_modes(lin, self.f_max, zeta_cover=self.zeta_cover)
                 info = getattr(lin, "eigen_info", {})

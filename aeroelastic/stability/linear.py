@@ -104,14 +104,16 @@ LINEAR_NEAR_WAKE_TOLERANCE = 1e-9
 NEAR_WAKE_INDUCTION_STEP = 100.0
 
 
-def check_isotropic(case: CaseConfig) -> None:
+def check_isotropic(case: CaseConfig, supports: tuple = ("rigid",)) -> None:
     """The method needs a rotor whose step does not depend on the azimuth (module docstring);
-    a case that breaks this is refused, naming the key."""
+    a case that breaks this is refused, naming the key. ``supports``: the structure supports the
+    caller handles (``"turbine"``: :mod:`.support`, multi-blade coordinates)."""
     st, w = case.structure, case.wind
     problems = []
-    if getattr(st, "support", "rigid") != "rigid":
+    if getattr(st, "support", "rigid") not in supports:
         problems.append(f"structure.support = {st.support!r} (the tower and nacelle make the "
-                        "rotor anisotropic: a periodic system, Floquet analysis needed)")
+                        "step depend on the azimuth: aeroelastic.stability.support handles it "
+                        "in multi-blade coordinates, this analysis does not)")
     if st.gravity:
         problems.append("structure.gravity = true (gravity loads depend on the azimuth)")
     if st.tilt_deg != 0.0:
@@ -126,9 +128,9 @@ def check_isotropic(case: CaseConfig) -> None:
                          + "; ".join(problems))
 
 
-def linearisation_case(case: CaseConfig, rpm: float) -> CaseConfig:
+def linearisation_case(case: CaseConfig, rpm: float, supports: tuple = ("rigid",)) -> CaseConfig:
     """The case with the rotor speed of the operating point and tight iteration tolerances."""
-    check_isotropic(case)
+    check_isotropic(case, supports)
     sim = replace(case.simulation, initial_rpm=float(rpm),
                   newton_relative_tolerance=LINEAR_NEWTON_TOLERANCE)
     nw = replace(case.aero.near_wake, tolerance=LINEAR_NEAR_WAKE_TOLERANCE,
@@ -140,8 +142,11 @@ class CoupledStep:
     """The coupled step of a case and its parts (structure only, aero only) as maps of
     :class:`RotorState`; every result is turned back to the start azimuth."""
 
+    #: structure supports this step handles (:class:`.support.TurbineStep` adds the turbine)
+    SUPPORTS = ("rigid",)
+
     def __init__(self, case: CaseConfig, rpm: float, wind: float):
-        self.case = linearisation_case(case, rpm)
+        self.case = linearisation_case(case, rpm, self.SUPPORTS)
         self.wind = float(wind)
         self.rotor = AeroelasticRotor(self.case, wind_speed=lambda t: self.wind)
         self.dt = self.rotor.dt

@@ -1,0 +1,802 @@
+"""Stability of the rotor on the whole turbine (``structure.support = "turbine"``) in
+multi-blade coordinates.
+
+With a tower the coupled step turned back to the start azimuth depends on the azimuth: the
+blades see the support in their rotating frames. For an isotropic rotor (identical blades,
+uniform inflow, no gravity, no tilt) of 3 blades the equations in multi-blade (Coleman)
+coordinates are time invariant (Bir 2008, NREL/CP-500-42553; Hansen 2003, Wind Energy 6:179;
+HAWCStab2), so the one-step map
+
+    Phi = M(psi + Omega dt) J_local(psi) M(psi)^-1
+
+does not depend on ``psi``; its eigenvalues give ``lambda = ln(mu) / dt`` in the ground frame
+directly (no frame shift). ``J_local``: the Jacobian of the step in the chart below, ``M``: the
+multi-blade transform of the blade blocks at the blade azimuths ``psi_k`` (``y_k = a_0 + a_c
+cos psi_k + a_s sin psi_k``, every blade state alike), identity on the collective states.
+
+Chart (:class:`TurbineChart`, relative to a reference state):
+
+- **blades**: every node (the root too: it follows the moving hub) in the blade frames
+  ``F_k = R_hub rot_x(azimuth0_k)`` of the reference hub (x along the deflected shaft):
+  position, rotation vector, velocity (less the rotor-speed perturbation's rigid spin about the
+  reference shaft axis through the hub), angular velocity, linear and angular accelerations and
+  the same of the algorithmic accelerations (Rxyz coordinate accelerations as spatial angular
+  accelerations ``G(a) a'' + G'(a, a') a'``, so that a turn about any axis acts on them as on
+  vectors); aero states per blade as in :mod:`.state`;
+- **collective**: rotor-speed perturbation (the hub's angular velocity along the shaft), the
+  hub's position, transverse rotation (2, about fixed axes normal to the shaft), velocity,
+  transverse angular velocity, linear and angular accelerations (and algorithmic); generator
+  twist, rate and accelerations relative to the hub's shaft coordinate; every coordinate,
+  velocity, acceleration and algorithmic acceleration of the support nodes (tower, tower top,
+  shaft: the Exudyn Rxyz coordinates as they are, ground frame); far-wake grid states.
+
+The azimuth is not a state: :meth:`TurbineStep.step` turns the blades of the step's result back
+about the *reference's* deflected shaft axis through its hub centre (not global X, and not the
+perturbed state's own axis: a perturbed axis turned by ``Omega dt`` would add a spurious
+first-order rotation), and the hub by the same angle about its own axis; the hub's position and
+tilt and the support are not turned (ground-frame states). Turning the result back to the start
+chart equals building the chart at ``psi + Omega dt`` from the reference turned about that
+axis (blade states are equivariant), hence ``M(psi + Omega dt)`` on the left.
+
+Jacobian: finite differences of whole coupled steps, every column (3 blades, collective); the
+blade blocks are not circulant any more. Operating point: the blade-symmetric steady state (the
+tower deflected under the constant thrust of the symmetric rotor) by the Newton-Krylov of
+:mod:`.operating_point` on (blade mean, collective), the support states in the collective block;
+its preconditioner is the symmetric block by whole coupled steps (all blades perturbed alike).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg as sla
+
+from aeroelastic.stability.linear import CoupledStep, Linearizer, SymmetricJacobian
+from aeroelastic.stability.modes import Mode, label as pattern_label, MIN_BLADE_FREQUENCY
+from aeroelastic.stability.state import AeroCodec, RotorState, _field_scales
+from structures.htc import rot_x
+from structures.multiblade import whirl_shares
+from structures.rotations import (matrix_to_rotvec, rotvec_to_matrix, rxyz_angles,
+                                  rxyz_angular_velocity, rxyz_matrix)
+
+#: modes with more of their (translational, mass-weighted) motion in the tower and hub
+TOWER_SHARE = 0.5
+
+
+# ----------------------------------------------------------------------------- Rxyz nodes
+def _G(ang):
+    """``G[..., 3, 3]``: spatial angular velocity ``w = G(ang) d(ang)/dt`` of Rxyz angles."""
+    return np.stack([rxyz_angular_velocity(ang, np.broadcast_to(e, ang.shape)) for e in np.eye(3)],
+                    axis=-1)
+
+
+def _quad(ang, r):
+    """``dG/dt(ang, r) r``: the rate-squared part of the angular acceleration."""
+    a, b = ang[..., 0], ang[..., 1]
+    ca, sa, cb, sb = np.cos(a), np.sin(a), np.cos(b), np.sin(b)
+    da, db, dc = r[..., 0], r[..., 1], r[..., 2]
+    return np.stack([cb * db * dc,
+                     -sa * da * db - ca * cb * da * dc + sa * sb * db * dc,
+                     ca * da * db - sa * cb * da * dc - ca * sb * db * dc], axis=-1)
+
+
+def _phys(ang, rates, acc_ang):
+    """Rotation, angular velocity and angular acceleration of Rxyz coordinates."""
+    G = _G(ang)
+    return (rxyz_matrix(ang), np.einsum("...ij,...j->...i", G, rates),
+            np.einsum("...ij,...j->...i", G, acc_ang) + _quad(ang, rates))
+
+
+def _coords(R, w, alpha, ang_near):
+    """Inverse of :func:`_phys`, the angles on the branch nearest ``ang_near``."""
+    ang = rxyz_angles(R)
+    ang = ang_near + np.angle(np.exp(1j * (ang - ang_near)))
+    G = _G(ang)
+    rates = np.linalg.solve(G, w[..., None])[..., 0]
+    acc = np.linalg.solve(G, (alpha - _quad(ang, rates))[..., None])[..., 0]
+    return ang, rates, acc
+
+
+def _rot(axis, angle):
+    return rotvec_to_matrix(np.asarray(axis, float) * angle)
+
+
+def _support_coordinates(model) -> np.ndarray:
+    idx = [(np.asarray(s)[:, None] + np.arange(6)).ravel() for s in model._support_index]
+    return np.concatenate(idx).astype(int) if idx else np.zeros(0, int)
+
+
+class _Nodes:
+    """Physical node quantities of a state: blades ``[nb, nn, ...]`` and the hub."""
+
+    def __init__(self, model, s: RotorState):
+        idx, h = model._idx6, model._hub_index
+        q, qt = s.q, s.qt
+        self.ang = model.ref_ang + q[idx[..., 3:]]
+        self.p = model.ref_pos + q[idx[..., :3]]
+        self.v = qt[idx[..., :3]]
+        self.acc, self.aalg = [], []
+        self.R, self.w, alpha = _phys(self.ang, qt[idx[..., 3:]], s.qtt[idx[..., 3:]])
+        self.a = (s.qtt[idx[..., :3]], alpha)
+        self.b = (s.aalg[idx[..., :3]], _phys(self.ang, qt[idx[..., 3:]], s.aalg[idx[..., 3:]])[2])
+        self.hang = q[h + 3:h + 6].copy()
+        self.c = q[h:h + 3].copy()
+        self.vc = qt[h:h + 3].copy()
+        self.Rh, self.wh, hal = _phys(self.hang, qt[h + 3:h + 6], s.qtt[h + 3:h + 6])
+        self.ha = (s.qtt[h:h + 3].copy(), hal)
+        self.hb = (s.aalg[h:h + 3].copy(), _phys(self.hang, qt[h + 3:h + 6], s.aalg[h + 3:h + 6])[2])
+
+
+def _write(model, s: RotorState, n: _Nodes, gen_rel=None) -> RotorState:
+    """A state with the coordinates of the physical node quantities ``n`` (the support and the
+    aero from ``s``); the generator keeps its coordinates relative to the hub's shaft angle
+    (``gen_rel``: (twist, rate, acc, aalg) relative values, default those of ``s``)."""
+    idx, h = model._idx6, model._hub_index
+    q, qt, qtt, aalg = s.q.copy(), s.qt.copy(), s.qtt.copy(), s.aalg.copy()
+    ang, rates, acc = _coords(n.R, n.w, n.a[1], n.ang)
+    _, _, acc_b = _coords(n.R, n.w, n.b[1], n.ang)
+    q[idx[..., :3]] = n.p - model.ref_pos
+    q[idx[..., 3:]] = ang - model.ref_ang
+    qt[idx[..., :3]] = n.v
+    qt[idx[..., 3:]] = rates
+    qtt[idx[..., :3]], qtt[idx[..., 3:]] = n.a[0], acc
+    aalg[idx[..., :3]], aalg[idx[..., 3:]] = n.b[0], acc_b
+    hang, hrates, hacc = _coords(n.Rh, n.wh, n.ha[1], n.hang)
+    _, _, hacc_b = _coords(n.Rh, n.wh, n.hb[1], n.hang)
+    q[h:h + 3], q[h + 3:h + 6] = n.c, hang
+    qt[h:h + 3], qt[h + 3:h + 6] = n.vc, hrates
+    qtt[h:h + 3], qtt[h + 3:h + 6] = n.ha[0], hacc
+    aalg[h:h + 3], aalg[h + 3:h + 6] = n.hb[0], hacc_b
+    if model.generator_node is not None:
+        g = model.mbs.GetNodeODE2Index(model.generator_node)
+        rel = _generator_relative(model, s) if gen_rel is None else gen_rel
+        q[g], qt[g] = q[h + 3] + rel[0], qt[h + 3] + rel[1]
+        qtt[g], aalg[g] = qtt[h + 3] + rel[2], aalg[h + 3] + rel[3]
+    return RotorState(q, qt, s.force, s.moment, s.aero, qtt, aalg)
+
+
+def _generator_relative(model, s: RotorState) -> np.ndarray:
+    g = model.mbs.GetNodeODE2Index(model.generator_node)
+    h = model._hub_index + 3
+    return np.array([s.q[g] - s.q[h], s.qt[g] - s.qt[h], s.qtt[g] - s.qtt[h],
+                     s.aalg[g] - s.aalg[h]])
+
+
+def turn_rotor(model, s: RotorState, angle: float, centre: np.ndarray, axis: np.ndarray) -> RotorState:
+    """The rotor of ``s`` turned by ``angle`` about the shaft line ``(centre, axis)`` (model
+    frame): blade nodes (positions, rotations, velocities, accelerations, node loads) turned
+    about it, the hub turned by the same angle about its own axis (its position, tilt and
+    angular velocity stay: ground-frame states), the generator with the hub; the support is
+    not touched. For a steady state on that axis this is the state ``angle / Omega`` later."""
+    Q = _rot(axis, angle)
+    n = _Nodes(model, s)
+    n.p = centre + (n.p - centre) @ Q.T
+    n.R = Q @ n.R
+    n.v, n.w = n.v @ Q.T, n.w @ Q.T
+    n.a = tuple(x @ Q.T for x in n.a)
+    n.b = tuple(x @ Q.T for x in n.b)
+    n.ang = n.ang + np.array([angle, 0.0, 0.0])  # branch guess
+    n.Rh = n.Rh @ rot_x(angle)
+    n.hang = n.hang + np.array([angle, 0.0, 0.0])
+    out = _write(model, s, n)
+    return out.replace(force=s.force @ Q.T, moment=s.moment @ Q.T)
+
+
+# ----------------------------------------------------------------------------- the chart
+class TurbineChart:
+    """Blade-local and ground-frame coordinates relative to a reference (module docstring).
+    The interface of :class:`.state.StateChart` (the operating point's Newton uses it)."""
+
+    def __init__(self, model, reference: RotorState, codec: AeroCodec):
+        self.model, self.ref, self.codec = model, reference, codec
+        nb, nn = model._idx6.shape[:2]
+        self.nb, self.nn = nb, nn
+        self.n_struct = nn * 12
+        self.n_loads = nn * 12
+        self.n_blade = self.n_struct + self.n_loads + codec.n_blade
+        self.gen_index = (None if model.generator_node is None
+                          else model.mbs.GetNodeODE2Index(model.generator_node))
+        self.support = _support_coordinates(model)
+        self.n_hub = 13
+        bi, ni, _ = model.turbine.bearing
+        self.parent = int(model._support_index[bi][ni])  # first coordinate of the shaft's node
+        sb = model.turbine.bodies[bi]
+        self.parent_pos0 = np.asarray(sb.node_pos[ni], float)
+        self.parent_ang0 = rxyz_angles(np.asarray(sb.node_frame[ni], float))
+        self.n_gen = 0 if self.gen_index is None else 4
+        self.n_struct_collective = self.n_hub + self.n_gen + 4 * self.support.size
+        self.n_collective = self.n_struct_collective + codec.n_collective
+        self.size = nb * self.n_blade + self.n_collective
+        r = self.r = _Nodes(model, reference)
+        self.P = self._parent(reference)
+        self.axis = r.Rh[:, 0].copy()
+        self.centre = r.c.copy()
+        e1 = np.array([0.0, 1.0, 0.0]) - self.axis[1] * self.axis
+        e1 /= np.linalg.norm(e1)
+        self.E = np.column_stack([e1, np.cross(self.axis, e1)])  # [3, 2] normal to the shaft
+        self.psi = float(reference.q[model._hub_index + 3])
+        self.omega = float((r.wh - self.P[2]) @ self.axis)
+        self.frames = np.einsum("ij,kjl->kil", r.Rh, np.stack([rot_x(a) for a in model.blade_azimuth0]))
+        self.arm = np.cross(self.axis, r.p - self.centre)  # rigid spin velocity per unit speed
+        self.gen_ref = None if self.gen_index is None else _generator_relative(model, reference)
+        self.aero_blade, self.aero_coll = codec.flatten(reference.aero)
+
+    # ------------------------------------------------------------------ state -> vector
+    def _parent(self, s: RotorState):
+        """Position, rotation, angular velocity of the node carrying the shaft bearing."""
+        i = self.parent
+        ang = self.parent_ang0 + s.q[i + 3:i + 6]
+        R, w, _ = _phys(ang, s.qt[i + 3:i + 6], np.zeros(3))
+        return self.parent_pos0 + s.q[i:i + 3], R, w
+
+    def _hub(self, s: RotorState, n: _Nodes):
+        """The hub frame's perturbation by the bearing: ``H`` = the bearing node's rotation
+        from the reference, the shaft axis ``H a``, the frame's angular velocity (the bearing
+        node's) and the rotor-speed perturbation relative to it."""
+        pP, RP, wP = self._parent(s)
+        H = RP @ self.P[1].T
+        ah = H @ self.axis
+        return H, wP, float((n.wh - wP) @ ah) - self.omega
+
+    def hub_pose(self, s: RotorState):
+        """Hub centre and rotation that the bearing gives ``s`` at the reference's spin."""
+        pP, RP, wP = self._parent(s)
+        H = RP @ self.P[1].T
+        return pP + H @ (self.r.c - self.P[0]), H @ self.r.Rh, H, wP
+
+    def local(self, s: RotorState, structure: bool = True) -> np.ndarray:
+        r, nb = self.r, self.nb
+        n = _Nodes(self.model, s)
+        FT = np.swapaxes(self.frames, -1, -2)
+
+        def loc(x):
+            return np.einsum("kij,knj->kni", FT, x)
+
+        H, wt, d_omega = self._hub(s, n)
+        # blade motion relative to the hub's rigid motion (pulled back by (c, H))
+        p_rel = r.c + (n.p - n.c) @ H
+        R_rel = H.T @ n.R
+        v_rel = (n.v - n.vc - np.cross(wt, n.p - n.c)) @ H
+        w_rel = (n.w - wt) @ H
+        dp = loc(p_rel - r.p)
+        dth = loc(matrix_to_rotvec(R_rel @ np.swapaxes(r.R, -1, -2)))
+        dv = loc(v_rel - r.v - d_omega * self.arm)
+        dw = loc(w_rel - r.w - d_omega * self.axis)
+        struct = np.concatenate([dp, dth, dv, dw], axis=-1).reshape(nb, -1)
+        acc = np.concatenate([loc((n.a[0] - n.ha[0]) @ H - (r.a[0] - r.ha[0])),
+                              loc(n.a[1] @ H - r.a[1]),
+                              loc((n.b[0] - n.hb[0]) @ H - (r.b[0] - r.hb[0])),
+                              loc(n.b[1] @ H - r.b[1])],
+                             axis=-1).reshape(nb, -1)
+        ab, ac = self.codec.flatten(s.aero)
+        hub = np.r_[d_omega, n.ha[0] - r.ha[0], n.ha[1] - r.ha[1], n.hb[0] - r.hb[0],
+                    n.hb[1] - r.hb[1]]
+        gen = (np.zeros(0) if self.gen_index is None
+               else _generator_relative(self.model, s) - self.gen_ref)
+        sup = self.support
+        ref = self.ref
+        support = np.r_[s.q[sup] - ref.q[sup], s.qt[sup] - ref.qt[sup],
+                        s.qtt[sup] - ref.qtt[sup], s.aalg[sup] - ref.aalg[sup]]
+        blades = np.concatenate([struct, acc, ab - self.aero_blade], axis=1)
+        return np.concatenate([blades.ravel(), hub, gen, support, ac - self.aero_coll])
+
+    # ------------------------------------------------------------------ vector -> state
+    def state(self, x: np.ndarray) -> RotorState:
+        r, nb, nn = self.r, self.nb, self.nn
+        x = np.asarray(x, float)
+        blades = x[:nb * self.n_blade].reshape(nb, self.n_blade)
+        coll = x[nb * self.n_blade:]
+        F = self.frames
+
+        def glob(xl):
+            return np.einsum("kij,knj->kni", F, xl)
+
+        st = blades[:, :self.n_struct].reshape(nb, nn, 12)
+        ac = blades[:, self.n_struct:self.n_struct + self.n_loads].reshape(nb, nn, 12)
+        hub = coll[:self.n_hub]
+        d_omega = float(hub[0])
+        i = self.n_hub
+        gen_rel = None
+        if self.gen_index is not None:
+            gen_rel = self.gen_ref + coll[i:i + 4]
+            i += 4
+        ref = self.ref
+        base = ref.replace(q=ref.q.copy(), qt=ref.qt.copy(), qtt=ref.qtt.copy(),
+                           aalg=ref.aalg.copy())
+        ns = self.support.size
+        sup = self.support
+        for k, arr in enumerate((base.q, base.qt, base.qtt, base.aalg)):
+            arr[sup] += coll[i + k * ns:i + (k + 1) * ns]
+        # the hub where the bearing holds it, spinning about the bearing node's axis
+        pP, _, _ = self._parent(base)
+        c, Rh, H, wt = self.hub_pose(base)
+        n = _Nodes.__new__(_Nodes)
+        n.c, n.Rh, n.hang = c, Rh, r.hang
+        n.wh = wt + (self.omega + d_omega) * (H @ self.axis)
+        n.vc = base.qt[self.parent:self.parent + 3] + np.cross(wt, c - pP)
+        n.ha = (r.ha[0] + hub[1:4], r.ha[1] + hub[4:7])
+        n.hb = (r.hb[0] + hub[7:10], r.hb[1] + hub[10:13])
+        p_rel = r.p + glob(st[..., 0:3])
+        n.p = n.c + (p_rel - r.c) @ H.T
+        n.R = H @ rotvec_to_matrix(glob(st[..., 3:6])) @ r.R
+        n.ang = r.ang
+        v_rel = r.v + glob(st[..., 6:9]) + d_omega * self.arm
+        n.v = v_rel @ H.T + n.vc + np.cross(wt, n.p - n.c)
+        n.w = (r.w + glob(st[..., 9:12]) + d_omega * self.axis) @ H.T + wt
+        n.a = ((r.a[0] - r.ha[0] + glob(ac[..., 0:3])) @ H.T + n.ha[0],
+               (r.a[1] + glob(ac[..., 3:6])) @ H.T)
+        n.b = ((r.b[0] - r.hb[0] + glob(ac[..., 6:9])) @ H.T + n.hb[0],
+               (r.b[1] + glob(ac[..., 9:12])) @ H.T)
+        out = _write(self.model, base, n, gen_rel)
+        dab = blades[:, self.n_struct + self.n_loads:]
+        dac = coll[self.n_struct_collective:]
+        if np.any(dab != 0.0) or np.any(dac != 0.0):
+            aero = self.codec.unflatten(self.aero_blade + dab, self.aero_coll + dac,
+                                        like=ref.aero)
+        else:
+            aero = ref.aero
+        return out.replace(aero=aero, force=ref.force, moment=ref.moment)
+
+    # ------------------------------------------------------------------ index helpers
+    def blade_block(self, k: int) -> slice:
+        return slice(k * self.n_blade, (k + 1) * self.n_blade)
+
+    @property
+    def collective_block(self) -> slice:
+        return slice(self.nb * self.n_blade, self.size)
+
+    def segments(self) -> dict:
+        a, b = self.n_struct, self.n_struct + self.n_loads
+        c = self.n_struct_collective
+        i = self.n_hub + self.n_gen
+        ns = self.support.size
+        return {"struct": slice(0, a), "accel": slice(a, b), "aero": slice(b, self.n_blade),
+                "struct_c": slice(0, c), "aero_c": slice(c, self.n_collective),
+                "hub": slice(0, self.n_hub), "support_q": slice(i, i + ns)}
+
+    def step_sizes(self) -> np.ndarray:
+        nn = self.nn
+        seg = self.segments()
+        blade = np.empty(self.n_blade)
+        blade[seg["struct"]] = np.tile(np.r_[np.full(3, 1e-5), np.full(3, 1e-6), np.full(3, 1e-5),
+                                             np.full(3, 1e-6)], nn)
+        blade[seg["accel"]] = np.tile(np.r_[np.full(3, 1e-4), np.full(3, 1e-5)], 2 * nn)
+        blade[seg["aero"]] = _field_scales(self.codec.blade_fields, self.codec.blade_sizes,
+                                           self.aero_blade)
+        hub = np.r_[1e-6, np.tile(np.r_[np.full(3, 1e-4), np.full(3, 1e-5)], 2)]
+        gen = np.r_[1e-7, 1e-6, 1e-5, 1e-5][:self.n_gen]
+        node = np.r_[np.full(3, 1.0), np.full(3, 0.1)]
+        ns6 = self.support.size // 6
+        sup = np.r_[np.tile(node * 1e-5, ns6), np.tile(node * 1e-5, ns6),
+                    np.tile(node * 1e-4, ns6), np.tile(node * 1e-4, ns6)]
+        coll = np.r_[hub, gen, sup, _field_scales(self.codec.collective_fields,
+                                                  self.codec.collective_sizes, self.aero_coll[None])]
+        return np.concatenate([np.tile(blade, self.nb), coll])
+
+
+# ----------------------------------------------------------------------------- the step
+class TurbineStep(CoupledStep):
+    """:class:`.linear.CoupledStep` on the turbine support: :meth:`step` turns the result
+    back about the shaft line of the chart last made by :class:`TurbineLinearizer` (module
+    docstring), or of the start state itself."""
+
+    SUPPORTS = ("rigid", "turbine")
+
+    def __init__(self, case, rpm, wind):
+        super().__init__(case, rpm, wind)
+        if self.model.turbine is None:
+            raise ValueError("TurbineStep needs structure.support = 'turbine'")
+        self.chart = None  # set by TurbineLinearizer.chart
+        self.last_turn = 0.0
+
+    def step(self, s: RotorState) -> RotorState:
+        """One coupled step from ``s``; the result in the chart of the last :meth:`
+        TurbineLinearizer.chart` (or of ``s``) turned by the rotor's turn in the step, given
+        back as a state of the start chart (``chart.local`` of it is the result's coordinates
+        at the new azimuth: the azimuth factored out)."""
+        tic = time.perf_counter()
+        ch = self.chart if self.chart is not None else TurbineChart(
+            self.model, s, AeroCodec(s.aero, self.model.n_blades))
+        self.start(s)
+        self.rotor.step()
+        out = self._read(self.rotor.sim, self.model, s, self.rotor.aero_state)
+        y = self.turned_chart(ch, out).local(out)
+        self.timing["coupled"] += time.perf_counter() - tic
+        self.counts["coupled"] += 1
+        return ch.state(y)
+
+    def turned_chart(self, ch: TurbineChart, out: RotorState, guess: float = 0.0) -> TurbineChart:
+        """The chart of ``ch``'s reference turned (about its shaft) as the rotor of ``out``
+        has turned (``guess``: about how far, for turns beyond pi)."""
+        h = self.model._hub_index
+        Rout = rxyz_matrix(out.q[h + 3:h + 6])
+        _, Rh0, _, _ = ch.hub_pose(out)  # the hub at the reference's spin on out's bearing
+        beta = guess + float(matrix_to_rotvec(rot_x(guess).T @ Rh0.T @ Rout)[0])
+        self.last_turn = beta
+        ref = turn_rotor(self.model, ch.ref, beta, ch.centre, ch.axis)
+        out_ch = TurbineChart(self.model, ref, ch.codec)
+        out_ch.psi = ch.psi + beta
+        return out_ch
+
+
+class TurbineLinearizer(Linearizer):
+    """Charts on the turbine (each sets the step's turn-back line) and the symmetric block by
+    whole coupled steps (the operating point's Newton matrix)."""
+
+    def chart(self, reference: RotorState) -> TurbineChart:
+        if self.codec is None:
+            self.codec = AeroCodec(reference.aero, self.model.n_blades)
+        ch = TurbineChart(self.model, reference, self.codec)
+        self.step.chart = ch
+        return ch
+
+    def jacobian(self, reference: RotorState, symmetric: bool = False, near_wake: bool = True):
+        if not symmetric:
+            raise NotImplementedError("the turbine Jacobian: turbine_linearisation")
+        tic = time.perf_counter()
+        st = self.step
+        n0 = st.counts["coupled"]
+        ch = self.chart(reference)
+        nb, m = ch.nb, ch.n_blade
+        h = ch.step_sizes()
+        hs = np.r_[h[:m], h[ch.collective_block]]
+
+        def sym(y):
+            return np.r_[y[:nb * m].reshape(nb, m).mean(axis=0), y[nb * m:]]
+
+        base = sym(ch.local(st.step(reference)))
+        n = m + ch.n_collective
+        A = np.empty((n, n))
+        for j in range(n):
+            z = np.zeros(n)
+            z[j] = hs[j]
+            x = np.r_[np.tile(z[:m], nb), z[m:]]
+            A[:, j] = (sym(ch.local(st.step(ch.state(x)))) - base) / hs[j]
+        return SymmetricJacobian(ch, reference, A, np.arange(n), np.zeros(0, int), None,
+                                 time.perf_counter() - tic,
+                                 {"coupled": st.counts["coupled"] - n0})
+
+
+# ----------------------------------------------------------------------------- Jacobian
+@dataclass
+class TurbineLinearisation:
+    chart: TurbineChart
+    reference: RotorState
+    jacobian: np.ndarray  # J_local, chart coordinates [blade 0 | 1 | 2 | collective]
+    dt: float
+    rotor_speed: float
+    wind: float
+    wall_time: float
+    counts: dict
+    blocks: None = None
+
+    def mbc(self, psi: float | None = None) -> np.ndarray:
+        """``Phi = M(psi + Omega dt) J M(psi)^-1`` (multi-blade coordinates ``[a_0 | a_c | a_s
+        | collective]``); ``psi`` defaults to the chart's."""
+        ch = self.chart
+        psi = ch.psi if psi is None else psi
+        return mbc_map(self.jacobian, ch.nb, ch.n_blade, ch.model.blade_azimuth0, psi,
+                       psi + self.rotor_speed * self.dt)
+
+
+def mbc_matrix(azimuths) -> np.ndarray:
+    """``T[k, l]``: ``y_k = sum_l T[k, l] z_l``, ``z = (a_0, a_c, a_s)`` (3 blades)."""
+    a = np.asarray(azimuths, float)
+    return np.column_stack([np.ones_like(a), np.cos(a), np.sin(a)])
+
+
+def mbc_map(J, nb, m, azimuth0, psi_in, psi_out) -> np.ndarray:
+    if nb != 3:
+        raise ValueError(f"multi-blade coordinates need 3 blades, got {nb}")
+    T = mbc_matrix(psi_in + azimuth0)
+    L = np.linalg.inv(mbc_matrix(psi_out + azimuth0))
+    nbm = nb * m
+    out = np.empty_like(J)
+    Jb = J[:nbm, :nbm].reshape(nb, m, nb, m)
+    tmp = np.einsum("ik,kajb->iajb", L, Jb)
+    out[:nbm, :nbm] = np.einsum("iajb,jl->iabl", tmp, T).transpose(0, 1, 3, 2).reshape(nbm, nbm)
+    out[:nbm, nbm:] = np.einsum("ik,kac->iac", L, J[:nbm, nbm:].reshape(nb, m, -1)).reshape(nbm, -1)
+    out[nbm:, :nbm] = np.einsum("ckb,kl->clb", J[nbm:, :nbm].reshape(-1, nb, m), T).reshape(-1, nbm)
+    out[nbm:, nbm:] = J[nbm:, nbm:]
+    return out
+
+
+def turbine_linearisation(lz: TurbineLinearizer, reference: RotorState) -> TurbineLinearisation:
+    """``J_local`` by finite differences of whole coupled steps, every column."""
+    tic = time.perf_counter()
+    st = lz.step
+    n0 = st.counts["coupled"]
+    ch = lz.chart(reference)
+    h = ch.step_sizes()
+    base = ch.local(st.step(reference))
+    J = np.empty((ch.size, ch.size))
+    for j in range(ch.size):
+        x = np.zeros(ch.size)
+        x[j] = h[j]
+        J[:, j] = (ch.local(st.step(ch.state(x))) - base) / h[j]
+    return TurbineLinearisation(ch, reference, J, st.dt, ch.omega, st.wind,
+                                time.perf_counter() - tic,
+                                {"coupled_steps": st.counts["coupled"] - n0})
+
+
+# ----------------------------------------------------------------------------- modes
+def _support_masses(model) -> np.ndarray:
+    """Translational mass of every support node (beam lumps and rigid lumps), node order of
+    :func:`_support_coordinates`."""
+    from structures.turbine_builder import composite
+
+    out = []
+    for sb in model.turbine.bodies:
+        for i in range(sb.structure.n_nodes):
+            m = float(sb.structure.mass[i])
+            lumps = sb.masses.get(i, [])
+            if lumps:
+                m += composite(lumps, sb.node_pos[i], sb.node_frame[i])[0]
+            out.append(m)
+    return np.array(out)
+
+
+def turbine_modes(lin: TurbineLinearisation, f_max: float = 8.0, max_damping_ratio: float = 0.95,
+                  psi: float | None = None):
+    """Modes of ``Phi`` (dense LAPACK): ground-frame eigenvalues ``ln(mu) / dt``; shares as
+    :mod:`.modes` from the multi-blade blade motions, plus ``tower`` (mass-weighted squared
+    translations of the support nodes and the hub against the whole). Returns ``(modes,
+    all eigenvalues)``."""
+    ch = lin.chart
+    Phi = lin.mbc(psi)
+    live = np.flatnonzero(np.any(Phi != 0.0, axis=0))
+    mu, vr = sla.eig(Phi[np.ix_(live, live)], overwrite_a=True, check_finite=False)
+    V = np.zeros((Phi.shape[0], mu.size), complex)
+    V[live] = vr
+    del Phi
+    return modes_from_mbc(ch, lin.dt, lin.rotor_speed, mu, V, f_max, max_damping_ratio)
+
+
+def modes_from_mbc(ch: TurbineChart, dt, omega, mu, V, f_max=8.0, max_damping_ratio=0.95):
+    nb, m = ch.nb, ch.n_blade
+    seg = ch.segments()
+    blade = ch.model.blade
+    mass, j_span = blade.mass, blade.inertia[:, 0]
+    weights = np.r_[mass, mass, j_span]
+    msup = _support_masses(ch.model)
+    h = ch.step_sizes()
+    hb = h[:m]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        lam = np.log(np.asarray(mu).astype(complex)) / dt
+    modes, eig_all = [], []
+    f_rot = omega / (2 * math.pi)
+    for i in range(lam.size):
+        lg = lam[i]
+        if not np.isfinite(lg) or lg.imag < 0:
+            continue
+        eig_all.append(lg)
+        f = lg.imag / (2 * math.pi)
+        if not (1e-3 < f <= f_max) or -lg.real / abs(lg) >= max_damping_ratio:
+            continue
+        v = V[:, i]
+        parts = [v[k * m:(k + 1) * m] for k in range(3)]
+        sts = [p[seg["struct"]].reshape(-1, 12) for p in parts]
+        dof = [np.r_[s[:, 0], s[:, 1], s[:, 5]] for s in sts]
+        sh = whirl_shares(dof[0], dof[1], dof[2], weights)
+        e = weights * (nb * np.abs(dof[0]) ** 2 + 0.5 * nb * (np.abs(dof[1]) ** 2
+                                                               + np.abs(dof[2]) ** 2))
+        nn = sts[0].shape[0]
+        content = np.array([e[:nn].sum(), e[nn:2 * nn].sum(), e[2 * nn:].sum()])
+        content = content / content.sum() if content.sum() > 0 else content
+        # translational energy: blades (all components), hub, support nodes
+        tr = [np.sum(mass[:, None] * np.abs(s[:, 0:3]) ** 2) for s in sts]
+        e_bl = nb * tr[0] + 0.5 * nb * (tr[1] + tr[2])
+        coll = v[nb * m:]
+        sq = coll[seg["support_q"]].reshape(-1, 6)
+        e_sup = float(np.sum(msup * np.sum(np.abs(sq[:, :3]) ** 2, axis=1)))
+        tower = e_sup / (e_sup + e_bl) if e_sup + e_bl > 0 else 0.0
+        shares = {"symmetric": sh["symmetric"], "forward": sh["forward"],
+                  "backward": sh["backward"], "flap": float(content[0]),
+                  "edge": float(content[1]), "torsion": float(content[2]), "tower": tower}
+        pat = max(("symmetric", "forward", "backward"), key=lambda k: shares[k])
+        fr = {"symmetric": f, "forward": abs(f - f_rot), "backward": f + f_rot}[pat]
+        if pat != "symmetric" and fr < MIN_BLADE_FREQUENCY and tower < TOWER_SHARE:
+            continue  # a blade-frame real root seen at 1P (modes.py)
+        lab = pattern_label(shares)
+        if tower >= TOWER_SHARE:
+            lab = "tower " + lab
+        part = float(np.sum([np.sum(np.abs(p[seg["struct"]] / hb[seg["struct"]]) ** 2)
+                             for p in parts]) / np.sum(np.abs(v / h) ** 2))
+        fw = 0.5 * (dof[1] + 1j * dof[2])
+        bw = 0.5 * (dof[1] - 1j * dof[2])
+        sig = lg.real
+        modes.append(Mode(
+            frequency_hz=f, frequency_rotating_hz=fr,
+            damping_ratio=float(-sig / abs(lg)),
+            log_decrement_pct=float(-2 * math.pi * sig / lg.imag * 100.0),
+            eigenvalue=complex(lg), pattern=0 if pat == "symmetric" else 1, shares=shares,
+            participation=part, label=lab, vector=v,
+            mbc=np.stack([dof[0], fw, bw]) * np.sqrt(weights)[None]))
+    modes.sort(key=lambda md: md.frequency_hz)
+    return modes, np.array(eig_all)
+
+
+# ----------------------------------------------------------------------------- checks
+def mode_state(lin: TurbineLinearisation, mode: Mode, amplitude: float) -> RotorState:
+    """Reference plus the real part of the mode's eigenvector (multi-blade coordinates back to
+    the blades at the chart's azimuths), largest blade displacement ``amplitude`` [m]."""
+    ch = lin.chart
+    nb, m = ch.nb, ch.n_blade
+    z = mode.vector
+    seg = ch.segments()
+    disp = max(np.abs(z[k * m:(k + 1) * m][seg["struct"]].reshape(-1, 12)[:, :3]).max()
+               for k in range(nb))
+    z = np.real(z * (amplitude / disp))
+    T = mbc_matrix(ch.psi + ch.model.blade_azimuth0)
+    blades = T @ z[:nb * m].reshape(nb, m)
+    return ch.state(np.r_[blades.ravel(), z[nb * m:]])
+
+
+def mbc_coordinates(step: TurbineStep, ch: TurbineChart, s: RotorState, turned: float):
+    """Multi-blade coordinates of ``s`` relative to ``ch``'s reference turned as far as the
+    rotor of ``s`` (about ``turned`` [rad] since the reference): ``M(psi + angle)`` of the
+    chart there."""
+    cht = step.turned_chart(ch, s, guess=turned)
+    y = cht.local(s)
+    nb, m = ch.nb, ch.n_blade
+    L = np.linalg.inv(mbc_matrix(cht.psi + ch.model.blade_azimuth0))
+    return np.r_[(L @ y[:nb * m].reshape(nb, m)).ravel(), y[nb * m:]]
+
+
+def simulate_mbc(step: TurbineStep, ch: TurbineChart, start: RotorState, n: int):
+    """``n`` steps of the runaway's continuous stepping from ``start``; multi-blade coordinates
+    after every step."""
+    rot = step.rotor
+    step.start(start)
+    t, out = [], []
+    for i in range(n):
+        rot.step()
+        s = step._read(rot.sim, step.model, start, rot.aero_state)
+        out.append(mbc_coordinates(step, ch, s, (i + 1) * ch.omega * step.dt))
+        t.append(rot.time)
+    return np.array(t), np.array(out)
+
+
+def cross_check(step: TurbineStep, lin: TurbineLinearisation, mode: Mode, seconds: float = 4.0,
+                amplitude: float = 1e-4) -> dict:
+    """Time simulation from the operating point plus the mode's eigenvector minus the one from
+    the operating point alone, in multi-blade coordinates (ground frame), projected on the
+    mode's structural motion and fitted with a damped cosine (:func:`.analysis.fit_damped`)."""
+    from aeroelastic.stability.analysis import fit_damped
+
+    ch = lin.chart
+    nb, m = ch.nb, ch.n_blade
+    seg = ch.segments()
+    struct = np.r_[[np.arange(m)[seg["struct"]] + k * m for k in range(nb)]].ravel()
+    struct = np.r_[struct, nb * m + np.arange(ch.n_collective)[seg["struct_c"]]]
+    h = np.r_[np.tile(ch.step_sizes()[:m], nb), ch.step_sizes()[nb * m:]]
+    shape = mode.vector[struct] / h[struct]
+    n = int(round(seconds / step.dt))
+    _, base = simulate_mbc(step, ch, lin.reference, n)
+    t, pert = simulate_mbc(step, ch, mode_state(lin, mode, amplitude), n)
+    sig = (pert - base)[:, struct] / h[struct] @ np.conj(shape)
+    fit = fit_damped(t, np.real(sig), mode.eigenvalue.imag)
+    w = 2 * math.pi * fit["frequency_hz"]
+    return {"frequency_fit_hz": fit["frequency_hz"], "frequency_linear_hz": mode.frequency_hz,
+            "sigma_fit": fit["sigma"], "sigma_linear": mode.eigenvalue.real,
+            "damping_ratio_fit": -fit["sigma"] / math.hypot(fit["sigma"], w),
+            "damping_ratio_linear": mode.damping_ratio, "fit_rms": fit["rms"], "time": t,
+            "signal": sig}
+
+
+def azimuth_check(lz: TurbineLinearizer, reference: RotorState, angle_deg: float = 40.0,
+                  f_max: float = 8.0):
+    """Modes of the same operating point linearised with the rotor turned by ``angle_deg``
+    about its deflected shaft axis."""
+    ch = lz.chart(reference)
+    s = turn_rotor(lz.model, reference, math.radians(angle_deg), ch.centre, ch.axis)
+    return turbine_modes(turbine_linearisation(lz, s), f_max)[0]
+
+
+# ----------------------------------------------------------------------------- operating point
+def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: TurbineLinearizer,
+                                 start: RotorState | None = None, wind0: float | None = None,
+                                 lin=None, tolerance: float = 0.05, max_iterations: int = 30,
+                                 quiet: bool = True):
+    """The runaway operating point on the turbine (:mod:`.operating_point`'s problem: the wind
+    at which ``rpm`` is a steady state, every state settled, the tower deflected) by Newton on
+    (blade mean, collective) with the symmetric block by whole coupled steps
+    (:meth:`TurbineLinearizer.jacobian`, the wind in place of the rotor-speed unknown), kept
+    while the residual falls by more than half per iteration (else recomputed), with a halving
+    line search. ``start``/``wind0``/``lin`` continue from a neighbouring speed. Returns
+    ``(OperatingPoint, the symmetric Jacobian)``. (The Newton-Krylov of :mod:`.operating_point`
+    with this block as preconditioner did not lower the residual from the cold start here.)"""
+    from aeroelastic.stability.operating_point import (NOISE_RESIDUAL, OperatingPoint,
+                                                       OperatingPointError, _kinematics,
+                                                       _sym_expand, _sym_project, presettle)
+
+    tic = time.perf_counter()
+    lz = linearizer
+    omega = rpm * math.pi / 30.0
+    R = step.rotor.blade.rotor_radius
+    steps0 = step.counts["coupled"]
+    if start is None:
+        state, wind = presettle(step, step.initial_state(), wind0 or omega * R / 18.0)
+    else:
+        state, wind = start, float(wind0)
+        ch = lz.chart(state)
+        x = np.zeros(ch.size)
+        x[ch.collective_block.start] = omega - ch.omega
+        state = ch.state(x)
+    sj = lin
+    n_jac = 0
+
+    def residual(st_, wind_):
+        step.wind = wind_
+        try:
+            ch_ = lz.chart(st_)
+            r_, asym_ = _sym_project(ch_, ch_.local(step.step(st_)))
+        except Exception as exc:  # a trial the structure's Newton cannot step from
+            return None, None, math.inf, str(exc)
+        finally:
+            step.wind = wind
+        hs_, _ = _sym_project(ch_, ch_.step_sizes())
+        return ch_, r_, float(np.max(np.abs(r_ / hs_))), asym_
+
+    ch, r, norm, asym = residual(state, wind)
+    if ch is None:
+        raise OperatingPointError(f"operating point at {rpm:.2f} rpm: the first step failed: {asym}")
+    A, it = None, 0
+    while True:
+        if not quiet:
+            print(f"  op {rpm:.2f} rpm it {it}: V = {wind:.5f} m/s, residual {norm:.3g}, "
+                  f"blade asymmetry {asym:.2g}", flush=True)
+        if not np.isfinite(norm):
+            raise OperatingPointError(f"operating point at {rpm:.2f} rpm: the step blew up")
+        if norm < tolerance:
+            break
+        if it == max_iterations:
+            raise OperatingPointError(
+                f"operating point at {rpm:.2f} rpm: no torque balance after {max_iterations} "
+                f"iterations (residual {norm:.3g}, wind {wind:.3f} m/s)")
+        unknown = ch.n_blade  # the rotor-speed slot: the wind in it
+        if A is None:
+            if sj is None or it > 0:
+                sj = lz.jacobian(state, symmetric=True)
+                n_jac += 1
+            dv = 1e-4 * wind
+            step.wind = wind + dv
+            lz.chart(state)
+            rv, _ = _sym_project(ch, ch.local(step.step(state)))
+            step.wind = wind
+            A = sj.matrix - np.eye(sj.matrix.shape[0])
+            A[:, unknown] = (rv - r) / dv
+            lu = sla.lu_factor(A)
+        dz = sla.lu_solve(lu, -r)
+        lam = 1.0
+        for _ in range(8):
+            x = lam * dz
+            dwind = float(x[unknown])
+            x[unknown] = 0.0
+            ch_t, r_t, norm_t, asym_t = residual(ch.state(_sym_expand(ch, x)), wind + dwind)
+            if norm_t < norm:
+                break
+            lam *= 0.5
+        else:
+            if norm < NOISE_RESIDUAL:
+                break
+            raise OperatingPointError(
+                f"operating point at {rpm:.2f} rpm: the Newton step does not lower the residual "
+                f"{norm:.3g} (wind {wind:.3f} m/s)")
+        if norm_t > 0.5 * norm:
+            A = None  # slow: a fresh Jacobian at the new state
+        state, wind = ch_t.ref, wind + dwind
+        ch, r, norm, asym = ch_t, r_t, norm_t, asym_t
+        step.wind = wind
+        it += 1
+    lz.chart(state)
+    op = OperatingPoint(rpm=ch.omega * 30.0 / math.pi, wind=wind, state=state, residual=norm,
+                        rotor_acceleration=float(r[ch.n_blade]) / step.dt, iterations=it,
+                        jacobians=n_jac, wall_time=time.perf_counter() - tic,
+                        coupled_steps=step.counts["coupled"] - steps0)
+    d = step.rotor.deflections(_kinematics(step, state))
+    op.tip_flap, op.tip_torsion = float(d.flap[0, -1]), float(d.torsion[0, -1])
+    op.tip_speed_ratio = ch.omega * R / wind
+    return op, sj
