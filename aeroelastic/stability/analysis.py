@@ -151,7 +151,18 @@ class StabilityAnalysis:
         for rpm in rpms:
             tic = time.perf_counter()
             try:
-                if prev is None or prev[0] is None:
+                if self.turbine:
+                    from aeroelastic.stability.support import find_turbine_operating_point
+
+                    if prev is None or prev[0] is None:
+                        self._new_step(rpm)
+                        op, lin = find_turbine_operating_point(self.step, rpm,
+                                                               linearizer=self.linearizer)
+                    else:
+                        op, lin = find_turbine_operating_point(
+                            self.step, rpm, start=prev[0].state, wind0=prev[0].wind,
+                            linearizer=self.linearizer, lin=prev[2])
+                elif prev is None or prev[0] is None:
                     op, lin = self._cold_operating_point(rpm)
                     before = None
                 else:

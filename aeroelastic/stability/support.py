@@ -63,6 +63,9 @@ from structures.rotations import (matrix_to_rotvec, rotvec_to_matrix, rxyz_angle
 
 #: modes with more of their (translational, mass-weighted) motion in the tower and hub
 TOWER_SHARE = 0.5
+#: a cyclic root this close to 1P is a real root of the blade frame (the aero states' decay seen
+#: at +-Omega in multi-blade coordinates, whatever its tiny structural part), not a vibration
+ONE_P_TOLERANCE_HZ = 2e-3
 
 
 # ----------------------------------------------------------------------------- Rxyz nodes
@@ -597,8 +600,9 @@ def modes_from_mbc(ch: TurbineChart, dt, omega, mu, V, f_max=8.0, max_damping_ra
                   "edge": float(content[1]), "torsion": float(content[2]), "tower": tower}
         pat = max(("symmetric", "forward", "backward"), key=lambda k: shares[k])
         fr = {"symmetric": f, "forward": abs(f - f_rot), "backward": f + f_rot}[pat]
-        if pat != "symmetric" and fr < MIN_BLADE_FREQUENCY and tower < TOWER_SHARE:
-            continue  # a blade-frame real root seen at 1P (modes.py)
+        if pat != "symmetric" and (fr < MIN_BLADE_FREQUENCY and tower < TOWER_SHARE
+                                   or abs(f - f_rot) < ONE_P_TOLERANCE_HZ):
+            continue  # a blade-frame real root (aero states) seen at 1P (modes.py)
         lab = pattern_label(shares)
         if tower >= TOWER_SHARE:
             lab = "tower " + lab
