@@ -1,0 +1,230 @@
+"""Stability analysis on the whole turbine (``structure.support = "turbine"``, issue 10):
+multi-blade coordinates (:mod:`aeroelastic.stability.support`).
+
+Small rotor of ``test_stability.py`` (6 elements, 10 sections, bem) on the NREL 5 MW tower; the
+operating point and full Jacobians take minutes, so those tests are ``slow``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from aeroelastic.config import load_case
+from aeroelastic.turbine import case_data_dir
+
+SMALL = ["aero.model=bem", "structure.n_elements=6", "aero.n_sections=10"]
+TURBINE = SMALL + ["structure.support=turbine"]
+RPM = 18.0
+
+
+@pytest.fixture(scope="module")
+def turbine_step():
+    from aeroelastic.stability.support import TurbineLinearizer, TurbineStep
+
+    step = TurbineStep(load_case(case_data_dir() / "runaway.toml", TURBINE), RPM, 6.0)
+    yield step, TurbineLinearizer(step)
+    step.close()
+
+
+def test_chart_round_trip_and_turn_equivariance(turbine_step):
+    """The chart is a chart (state -> coordinates -> state) and a turn of the rotor about its
+    shaft maps the chart at one azimuth onto the chart at the other: the same blade
+    coordinates give the turned state (support untouched)."""
+    from aeroelastic.stability.support import TurbineChart, turn_rotor
+
+    step, lz = turbine_step
+    s0 = step.initial_state()
+    ch = lz.chart(s0)
+    h = ch.step_sizes()
+    rng = np.random.default_rng(1)
+    assert np.all(ch.local(s0) == 0.0)
+    for scale in (1.0, 1e3):
+        x = rng.standard_normal(ch.size) * h * scale
+        assert np.max(np.abs(ch.local(ch.state(x)) - x) / h) < 1e-6
+    x = rng.standard_normal(ch.size) * h * 10
+    x[ch.collective_block] = 0.0  # the hub on its reference line (turn_rotor turns about it)
+    angle = 0.7
+    turned = TurbineChart(step.model, turn_rotor(step.model, s0, angle, ch.centre, ch.axis), lz.codec)
+    a, b = turn_rotor(step.model, ch.state(x), angle, ch.centre, ch.axis), turned.state(x)
+    idx = step.model._idx6
+    assert np.max(np.abs(a.q[idx] - b.q[idx])) < 1e-10  # blade nodes
+    sup = ch.support
+    assert np.array_equal(a.q[sup], b.q[sup]) and np.array_equal(a.qt[sup], b.qt[sup])
+
+
+def test_turbine_step_factors_out_the_azimuth(turbine_step):
+    """One step from a state is given back at the start azimuth: the rotor turned by Omega dt
+    about the deflected shaft; the support stays."""
+    step, lz = turbine_step
+    s0 = step.initial_state()
+    ch = lz.chart(s0)
+    out = step.step(s0)
+    assert step.last_turn == pytest.approx(ch.omega * step.dt, rel=1e-4)
+    h = step.model._hub_index
+    assert out.q[h + 3] == pytest.approx(s0.q[h + 3], abs=1e-9)
+
+
+def test_turbine_is_refused_where_it_breaks_isotropy():
+    """Gravity, tilt, turbulence, polar grid stay refused with the turbine, naming the key;
+    the rigid-support analysis keeps refusing the turbine."""
+    from aeroelastic.stability.linear import check_isotropic
+
+    both = ("rigid", "turbine")
+    for bad, key in (("structure.gravity=true", "gravity"), ("structure.tilt_deg=5.0", "tilt"),
+                     ("aero.far_wake.induction=polar_grid", "polar_grid")):
+        case = load_case(case_data_dir() / "runaway.toml", ["structure.support=turbine", bad])
+        with pytest.raises(ValueError, match=key):
+            check_isotropic(case, both)
+    case = load_case(case_data_dir() / "runaway.toml", ["structure.support=turbine"])
+    check_isotropic(case, both)
+    with pytest.raises(ValueError, match="support"):
+        check_isotropic(case)
+
+
+def test_mbc_map_of_a_circulant_jacobian_gives_the_rigid_frame_shift():
+    """For a block-circulant step (rigid support) ``Phi`` in multi-blade coordinates has the
+    symmetric block's eigenvalues and the cyclic block's turned by ``exp(+-i Omega dt)``: the
+    ground-frame shift ``lambda + i Omega`` of :mod:`.modes`."""
+    from aeroelastic.stability.support import mbc_map
+
+    rng = np.random.default_rng(3)
+    m, c, nb = 4, 2, 3
+    C = [rng.standard_normal((m, m)) * 0.3 for _ in range(nb)]
+    J = np.zeros((nb * m + c, nb * m + c))
+    for k in range(nb):
+        for j in range(nb):
+            J[k * m:(k + 1) * m, j * m:(j + 1) * m] = C[(k - j) % nb]
+    Jc = rng.standard_normal((c, m)) * 0.1
+    for j in range(nb):
+        J[nb * m:, j * m:(j + 1) * m] = Jc
+        J[j * m:(j + 1) * m, nb * m:] = rng.standard_normal((m, c)) * 0 + 0.05
+    J[nb * m:, nb * m:] = np.eye(c) * 0.5
+    az0 = -2 * np.pi * np.arange(nb) / nb
+    step = 0.3
+    Phi = mbc_map(J, nb, m, az0, 0.2, 0.2 + step)
+    w = np.exp(2j * np.pi / nb)
+    cyc = sum(C[j] * w ** (-j) for j in range(nb))
+    sym = np.block([[sum(C), J[:m, nb * m:]], [nb * Jc, J[nb * m:, nb * m:]]])
+    expected = np.r_[np.linalg.eigvals(sym), np.linalg.eigvals(cyc) * np.exp(1j * step),
+                     np.conj(np.linalg.eigvals(cyc)) * np.exp(-1j * step)]
+    got = np.linalg.eigvals(Phi)
+    for e in expected:
+        assert np.min(np.abs(got - e)) < 1e-10
+
+
+# ----------------------------------------------------------------------------- slow
+def _turbine_point(overrides):
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability.support import (TurbineLinearizer, TurbineStep,
+                                               find_turbine_operating_point,
+                                               turbine_linearisation, turbine_modes)
+
+    case = load_case(case_data_dir() / "runaway.toml", overrides)
+    with threadpool_limits(limits=1):
+        step = TurbineStep(case, RPM, 1.0)
+        lz = TurbineLinearizer(step)
+        op, _ = find_turbine_operating_point(step, RPM, linearizer=lz)
+        lin = turbine_linearisation(lz, op.state)
+        modes, _ = turbine_modes(lin)
+    return {"step": step, "lz": lz, "op": op, "lin": lin, "modes": modes}
+
+
+@pytest.fixture(scope="module")
+def small_turbine():
+    d = _turbine_point(TURBINE)
+    yield d
+    d["step"].close()
+
+
+def _region(modes, zeta=0.2):
+    return [md for md in modes if 0.1 <= md.frequency_hz <= 8.0 and md.damping_ratio < zeta]
+
+
+@pytest.mark.slow
+def test_turbine_operating_point_is_steady_and_near_the_rigid_one(small_turbine):
+    """Blade-symmetric, steady: the whole step (every blade, the tower) maps the state onto
+    itself; the tower leans downwind; the torque balance wind is the rigid support's within
+    0.5 % (the tower only deflects)."""
+    from aeroelastic.stability.operating_point import find_operating_point
+    from aeroelastic.stability.linear import CoupledStep, Linearizer
+
+    op, step, lz = small_turbine["op"], small_turbine["step"], small_turbine["lz"]
+    ch = lz.chart(op.state)
+    r = ch.local(step.step(op.state))
+    assert np.max(np.abs(r / ch.step_sizes())) < 1.0  # every state, blades and tower
+    assert ch.centre[0] > 0.01  # hub pushed downwind by the thrust
+    rigid = CoupledStep(load_case(case_data_dir() / "runaway.toml", SMALL), RPM, 1.0)
+    try:
+        op_r, _ = find_operating_point(rigid, RPM, linearizer=Linearizer(rigid))
+    finally:
+        rigid.close()
+    assert op.wind == pytest.approx(op_r.wind, rel=5e-3)
+
+
+@pytest.mark.slow
+def test_turbine_modes_do_not_depend_on_the_azimuth(small_turbine):
+    """``Phi = M(psi + Omega dt) J(psi) M(psi)^-1`` at psi and psi + 40 deg: every mode of
+    0.1-8 Hz (damping ratio < 0.2) within 1e-3 of its eigenvalue, same label."""
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability.support import azimuth_check
+
+    with threadpool_limits(limits=1):
+        turned = azimuth_check(small_turbine["lz"], small_turbine["op"].state, 40.0)
+    modes = _region(small_turbine["modes"])
+    assert len(modes) >= 20
+    for md in modes:
+        o = min(turned, key=lambda x: abs(x.eigenvalue - md.eigenvalue))
+        assert abs(o.eigenvalue - md.eigenvalue) < 1e-3 * abs(md.eigenvalue), (md.label, o.label)
+        assert o.label == md.label
+
+
+@pytest.mark.slow
+def test_turbine_least_damped_mode_grows_as_a_time_simulation(small_turbine):
+    """Issue 10 item 3 on the turbine: frequency within 1 %, damping within 0.1 percentage
+    points, in multi-blade coordinates (ground frame)."""
+    from aeroelastic.stability.analysis import least_damped
+    from aeroelastic.stability.support import cross_check
+
+    md = least_damped(small_turbine["modes"])
+    r = cross_check(small_turbine["step"], small_turbine["lin"], md, seconds=4.0, amplitude=1e-4)
+    assert r["frequency_fit_hz"] == pytest.approx(md.frequency_hz, rel=1e-2)
+    assert abs(r["damping_ratio_fit"] - md.damping_ratio) < 1e-3
+
+
+@pytest.mark.slow
+def test_stiff_turbine_support_gives_the_rigid_support_modes(monkeypatch):
+    """``support_stiffness_factor = 100`` (Newton tolerance 1e-7: with 1e-9 the stiff tower's
+    first step fails, at 100 and 1000): the rotor modes return to the rigid-support ones
+    (every rigid mode of 0.1-8 Hz with damping ratio < 0.1 has one within 0.5 % in frequency
+    and 0.05 percentage points in damping)."""
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability import linear
+    from aeroelastic.stability.modes import eigen_modes
+    from aeroelastic.stability.operating_point import find_operating_point
+
+    with monkeypatch.context() as mp:
+        mp.setattr(linear, "LINEAR_NEWTON_TOLERANCE", 1e-7)
+        d = _turbine_point(TURBINE + ["structure.support_stiffness_factor=100"])
+    d["step"].close()
+    case = load_case(case_data_dir() / "runaway.toml", SMALL)
+    with threadpool_limits(limits=1):
+        step = linear.CoupledStep(case, RPM, 1.0)
+        lz = linear.Linearizer(step)
+        op, _ = find_operating_point(step, RPM, linearizer=lz)
+        rigid, _ = eigen_modes(linear.coupled_blocks(lz, op.state))
+        step.close()
+    pairs = [(md, min(d["modes"], key=lambda x: abs(x.eigenvalue - md.eigenvalue)))
+             for md in _region(rigid, 0.1)]
+    df = max(abs(o.frequency_hz / md.frequency_hz - 1.0) for md, o in pairs)
+    dz = max(abs(o.damping_ratio - md.damping_ratio) for md, o in pairs)
+    print(f"stiff support vs rigid: {len(pairs)} modes, frequency within {df:.2e}, "
+          f"damping ratio within {dz:.2e}")
+    for md, o in pairs:
+        assert o.frequency_hz == pytest.approx(md.frequency_hz, rel=5e-3), (md.label, o.label)
+        assert abs(o.damping_ratio - md.damping_ratio) < 5e-4, (md.label, o.label)
+    assert len(pairs) >= 10
