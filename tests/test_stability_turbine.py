@@ -115,9 +115,12 @@ def test_mbc_map_of_a_circulant_jacobian_gives_the_rigid_frame_shift():
 
 
 # ----------------------------------------------------------------------------- slow
-def _turbine_point(overrides):
+def _turbine_point(overrides, start_tolerance=None):
+    """Operating point and modes of the small rotor on the turbine; ``start_tolerance``: the
+    structure's Newton tolerance for the cold start (then polished at the linearisation's)."""
     from threadpoolctl import threadpool_limits
 
+    from aeroelastic.stability.linear import LINEAR_NEWTON_TOLERANCE
     from aeroelastic.stability.support import (TurbineLinearizer, TurbineStep,
                                                find_turbine_operating_point,
                                                turbine_linearisation, turbine_modes)
@@ -126,7 +129,14 @@ def _turbine_point(overrides):
     with threadpool_limits(limits=1):
         step = TurbineStep(case, RPM, 1.0)
         lz = TurbineLinearizer(step)
-        op, _ = find_turbine_operating_point(step, RPM, linearizer=lz)
+        newton = step.rotor.sim.settings.timeIntegration.newton
+        if start_tolerance is not None:
+            newton.relativeTolerance = start_tolerance
+        op, sj = find_turbine_operating_point(step, RPM, linearizer=lz)
+        if start_tolerance is not None:
+            newton.relativeTolerance = LINEAR_NEWTON_TOLERANCE
+            op, _ = find_turbine_operating_point(step, RPM, linearizer=lz, start=op.state,
+                                                 wind0=op.wind, lin=sj)
         lin = turbine_linearisation(lz, op.state)
         modes, _ = turbine_modes(lin)
     return {"step": step, "lz": lz, "op": op, "lin": lin, "modes": modes}
@@ -196,9 +206,10 @@ def test_turbine_least_damped_mode_grows_as_a_time_simulation(small_turbine):
 
 
 @pytest.mark.slow
-def test_stiff_turbine_support_gives_the_rigid_support_modes(monkeypatch):
-    """``support_stiffness_factor = 100`` (Newton tolerance 1e-7: with 1e-9 the stiff tower's
-    first step fails, at 100 and 1000): the rotor modes return to the rigid-support ones
+def test_stiff_turbine_support_gives_the_rigid_support_modes():
+    """``support_stiffness_factor = 100`` (the cold start with Newton tolerance 1e-7: with 1e-9
+    the stiff tower's first step from it fails, at 100 and 1000; then polished and linearised
+    at 1e-9): the rotor modes return to the rigid-support ones
     (every rigid mode of 0.1-8 Hz with damping ratio < 0.1 has one within 0.5 % in frequency
     and 0.05 percentage points in damping)."""
     from threadpoolctl import threadpool_limits
@@ -207,9 +218,8 @@ def test_stiff_turbine_support_gives_the_rigid_support_modes(monkeypatch):
     from aeroelastic.stability.modes import eigen_modes
     from aeroelastic.stability.operating_point import find_operating_point
 
-    with monkeypatch.context() as mp:
-        mp.setattr(linear, "LINEAR_NEWTON_TOLERANCE", 1e-7)
-        d = _turbine_point(TURBINE + ["structure.support_stiffness_factor=100"])
+    d = _turbine_point(TURBINE + ["structure.support_stiffness_factor=100"],
+                       start_tolerance=1e-7)
     d["step"].close()
     case = load_case(case_data_dir() / "runaway.toml", SMALL)
     with threadpool_limits(limits=1):
@@ -223,7 +233,10 @@ def test_stiff_turbine_support_gives_the_rigid_support_modes(monkeypatch):
     df = max(abs(o.frequency_hz / md.frequency_hz - 1.0) for md, o in pairs)
     dz = max(abs(o.damping_ratio - md.damping_ratio) for md, o in pairs)
     print(f"stiff support vs rigid: {len(pairs)} modes, frequency within {df:.2e}, "
-          f"damping ratio within {dz:.2e}")
+          f"damping ratio within {dz:.2e}; wind {d['op'].wind:.5f} against {op.wind:.5f} m/s")
+    for md, o in pairs:
+        print(f"  {md.label:20s} {md.frequency_hz:.4f} Hz {100 * md.damping_ratio:+.4f} %   "
+              f"{o.label:24s} {o.frequency_hz:.4f} Hz {100 * o.damping_ratio:+.4f} %")
     for md, o in pairs:
         assert o.frequency_hz == pytest.approx(md.frequency_hz, rel=5e-3), (md.label, o.label)
         assert abs(o.damping_ratio - md.damping_ratio) < 5e-4, (md.label, o.label)
