@@ -17,7 +17,8 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True, inline="always")
-def _rxyz(a, b, c, R):
+def rxyz_matrix_into(a, b, c, R):
+    """``R = Rx(a) Ry(b) Rz(c)`` written into ``R`` (Exudyn's Rxyz node rotation)."""
     ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
     R[0, 0] = cb * cc
     R[0, 1] = -cb * sc
@@ -59,7 +60,7 @@ def interpolate_sections(q, qt, idx, ref_pos, ref_ang, ref_rot_T, element, xi, c
             w[n, 0] = da + sb * dc
             w[n, 1] = ca * db - sa * cb * dc
             w[n, 2] = sa * db + ca * cb * dc
-            _rxyz(a, b, c, R)
+            rxyz_matrix_into(a, b, c, R)
             for i in range(3):  # D = R R_ref^T
                 for j in range(3):
                     D[n, i, j] = R[i, 0] * ref_rot_T[k, n, 0, j] + R[i, 1] * ref_rot_T[k, n, 1, j] \

@@ -9,19 +9,7 @@ import math
 import numpy as np
 from numba import njit
 
-
-@njit(cache=True, nogil=True, inline="always")
-def _rxyz(a, b, c, R):
-    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
-    R[0, 0] = cb * cc
-    R[0, 1] = -cb * sc
-    R[0, 2] = sb
-    R[1, 0] = ca * sc + sa * sb * cc
-    R[1, 1] = ca * cc - sa * sb * sc
-    R[1, 2] = -sa * cb
-    R[2, 0] = sa * sc - ca * sb * cc
-    R[2, 1] = sa * cc + ca * sb * sc
-    R[2, 2] = ca * cb
+from structures.kinematics_kernel import rxyz_matrix_into as _rxyz
 
 
 @njit(cache=True, nogil=True)
