@@ -190,7 +190,19 @@ def _rates_matrix(ang: np.ndarray) -> np.ndarray:
                     axis=-1)
 
 
-class StateChart:
+class BladeBlocks:
+    """Index blocks of a chart vector ``[blade 0 | ... | blade nb-1 | collective]`` (``nb``,
+    ``n_blade``, ``size`` set by the chart)."""
+
+    def blade_block(self, k: int) -> slice:
+        return slice(k * self.n_blade, (k + 1) * self.n_blade)
+
+    @property
+    def collective_block(self) -> slice:
+        return slice(self.nb * self.n_blade, self.size)
+
+
+class StateChart(BladeBlocks):
     """Blade-local coordinates of rotor states relative to a reference state (module doc)."""
 
     def __init__(self, model, reference: RotorState, codec: AeroCodec):
@@ -317,13 +329,6 @@ class StateChart:
         return RotorState(q, qt, force, moment, aero, out[0], out[1])
 
     # ------------------------------------------------------------------ index helpers
-    def blade_block(self, k: int) -> slice:
-        return slice(k * self.n_blade, (k + 1) * self.n_blade)
-
-    @property
-    def collective_block(self) -> slice:
-        return slice(self.nb * self.n_blade, self.size)
-
     def segments(self) -> dict:
         """Index ranges inside a blade block (``struct``, ``accel`` (accelerations and
         algorithmic accelerations), ``aero``) and inside the collective block (``struct_c``,

@@ -55,7 +55,7 @@ import scipy.linalg as sla
 
 from aeroelastic.stability.linear import CoupledStep, Linearizer, SymmetricJacobian
 from aeroelastic.stability.modes import Mode, label as pattern_label, MIN_BLADE_FREQUENCY
-from aeroelastic.stability.state import AeroCodec, RotorState, _field_scales
+from aeroelastic.stability.state import AeroCodec, BladeBlocks, RotorState, _field_scales
 from structures.htc import rot_x
 from structures.multiblade import whirl_shares
 from structures.rotations import (matrix_to_rotvec, rotvec_to_matrix, rxyz_angles,
@@ -188,7 +188,7 @@ def turn_rotor(model, s: RotorState, angle: float, centre: np.ndarray, axis: np.
 
 
 # ----------------------------------------------------------------------------- the chart
-class TurbineChart:
+class TurbineChart(BladeBlocks):
     """Blade-local and ground-frame coordinates relative to a reference (module docstring).
     The interface of :class:`.state.StateChart` (the operating point's Newton uses it)."""
 
@@ -343,13 +343,6 @@ class TurbineChart:
         return out.replace(aero=aero, force=ref.force, moment=ref.moment)
 
     # ------------------------------------------------------------------ index helpers
-    def blade_block(self, k: int) -> slice:
-        return slice(k * self.n_blade, (k + 1) * self.n_blade)
-
-    @property
-    def collective_block(self) -> slice:
-        return slice(self.nb * self.n_blade, self.size)
-
     def segments(self) -> dict:
         a, b = self.n_struct, self.n_struct + self.n_loads
         c = self.n_struct_collective
