@@ -17,14 +17,14 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
-from aeroelastic.aero.kinematics import SectionKinematics, SectionLoads, cross, section_pitch_rate
+from aeroelastic.aero.kinematics import SectionKinematics, SectionLoads
 from aeroelastic.aero.rotor import RotorAero
 from aeroelastic.config import CaseConfig
 from aeroelastic.inflow import UniformInflow, build_inflow
 from aeroelastic.turbine import load_blade_aero
 from structures.config import SolverOptions
-from structures.rotations import matrix_to_rotvec
 from structures.rotor import BladeKinematics, RotorSimulation, build_rotor
 
 
@@ -54,6 +54,7 @@ class AeroelasticRotor:
         self.stations = self.model.stations(self.blade.span_calc, offset=offset,
                                             width=self.blade.section_width)
         self.aero = RotorAero(self.blade, self.n_blades, case.aero.rotor_options())
+        self._quarter_chord = np.ascontiguousarray(0.25 * self.blade.chord, dtype=float)
         self.wind_speed = wind_speed or case.wind.speed
         hub = self.model.kinematics(self.stations).rotor_centre
         self.inflow = (UniformInflow(hub, wind_speed) if wind_speed is not None
@@ -81,23 +82,25 @@ class AeroelasticRotor:
 
     # ------------------------------------------------------------------ kinematics
     def section_kinematics(self, t: float, kin: BladeKinematics) -> SectionKinematics:
-        """Aerodynamic calculation points (3/4 chord) from the structural sections."""
-        chord_dir = kin.frame[..., 0]
-        normal = kin.frame[..., 1]
-        arm = (0.25 * self.blade.chord)[None, :, None] * chord_dir
-        position = kin.position + arm
+        """Aerodynamic calculation points (3/4 chord) from the structural sections
+        (:func:`_aero_points_kernel`)."""
+        shape = kin.position.shape
+        position, chord, normal, velocity = (np.empty(shape) for _ in range(4))
+        pitch_rate = np.empty(shape[:2])
+        _aero_points_kernel(kin.position, kin.frame, kin.velocity, kin.angular_velocity,
+                            self._quarter_chord, position, chord, normal, velocity, pitch_rate)
         return SectionKinematics(
             position=position,
-            chord=chord_dir,
+            chord=chord,
             normal=normal,
-            velocity=kin.velocity + cross(kin.angular_velocity, arm),
+            velocity=velocity,
             wind=self.inflow.wind(t, position),  # mean wind along ground X + turbulence
             free_wind=lambda points: self.inflow.wind(t, points),
             rotor_centre=kin.rotor_centre,
             shaft_axis=kin.shaft_axis,
             omega=kin.rotor_speed,
             azimuth=kin.blade_azimuth,
-            pitch_rate=section_pitch_rate(kin.angular_velocity, chord_dir, normal),
+            pitch_rate=pitch_rate,
         )
 
     # ------------------------------------------------------------------ callbacks
@@ -187,19 +190,12 @@ class AeroelasticRotor:
             rot = kin.hub_rotation
         else:
             rot = _rotation_x(kin.azimuth - self._azimuth0)  # Exudyn frame rotation of the rotor
-        rg = self.model.R_ground
-        ref_pos = kin.rotor_centre + np.einsum("ij,jk,bsk->bsi", rg, rot, self._ref_c2)
-        ref_frame = np.einsum("ij,jk,bskl->bsil", rg, rot, self._ref_frame)
-        d = kin.position - ref_pos
-        tangential = cross(np.broadcast_to(kin.shaft_axis, ref_frame[..., 2].shape), ref_frame[..., 2])
-        tangential /= np.linalg.norm(tangential, axis=-1, keepdims=True)
-        flap = d @ kin.shaft_axis
-        edge = np.sum(d * tangential, axis=-1)
-        rel = np.einsum("bsij,bskj->bsik", kin.frame, ref_frame)  # deformed * ref^T
-        rv = matrix_to_rotvec(rel)
-        # nose-up rotation (leading edge towards the suction side) is about -(chord x normal)
-        nose_up_axis = -cross(kin.frame[..., 0], kin.frame[..., 1])
-        torsion = np.sum(rv * nose_up_axis, axis=-1)
+        ground_rotation = self.model.R_ground @ rot
+        nb, ns = kin.position.shape[:2]
+        flap, edge, torsion = np.empty((nb, ns)), np.empty((nb, ns)), np.empty((nb, ns))
+        _deflections_kernel(kin.position, kin.frame, np.asarray(kin.rotor_centre, dtype=float),
+                            np.asarray(kin.shaft_axis, dtype=float), ground_rotation,
+                            self._ref_c2, self._ref_frame, flap, edge, torsion)
         return Deflections(flap=flap, edge=edge, torsion=torsion)
 
     def close(self) -> None:
@@ -209,3 +205,76 @@ class AeroelasticRotor:
 def _rotation_x(angle: float) -> np.ndarray:
     c, s = np.cos(angle), np.sin(angle)
     return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+@njit(cache=True, nogil=True)
+def _aero_points_kernel(section_position, frame, section_velocity, angular_velocity,
+                        quarter_chord, position, chord, normal, velocity, pitch_rate):
+    """The aerodynamic calculation points of :meth:`AeroelasticRotor.section_kinematics`, a
+    quarter chord behind the half-chord point: ``position = c2 point + arm`` with ``arm =
+    (c/4) chord``, ``velocity = c2 velocity + omega x arm``, the frame's chord and normal
+    columns and the nose-up pitch rate ``-omega . (chord x normal)``
+    (:func:`aeroelastic.aero.kinematics.section_pitch_rate`), all filled."""
+    nb, ns = pitch_rate.shape
+    for b in range(nb):
+        for s in range(ns):
+            c0, c1, c2 = frame[b, s, 0, 0], frame[b, s, 1, 0], frame[b, s, 2, 0]
+            n0, n1, n2 = frame[b, s, 0, 1], frame[b, s, 1, 1], frame[b, s, 2, 1]
+            w0, w1, w2 = angular_velocity[b, s, 0], angular_velocity[b, s, 1], angular_velocity[b, s, 2]
+            q = quarter_chord[s]
+            a0, a1, a2 = q * c0, q * c1, q * c2
+            position[b, s, 0] = section_position[b, s, 0] + a0
+            position[b, s, 1] = section_position[b, s, 1] + a1
+            position[b, s, 2] = section_position[b, s, 2] + a2
+            velocity[b, s, 0] = section_velocity[b, s, 0] + (w1 * a2 - w2 * a1)
+            velocity[b, s, 1] = section_velocity[b, s, 1] + (w2 * a0 - w0 * a2)
+            velocity[b, s, 2] = section_velocity[b, s, 2] + (w0 * a1 - w1 * a0)
+            chord[b, s, 0], chord[b, s, 1], chord[b, s, 2] = c0, c1, c2
+            normal[b, s, 0], normal[b, s, 1], normal[b, s, 2] = n0, n1, n2
+            span0, span1, span2 = c1 * n2 - c2 * n1, c2 * n0 - c0 * n2, c0 * n1 - c1 * n0
+            pitch_rate[b, s] = -(w0 * span0 + w1 * span1 + w2 * span2)
+
+
+@njit(cache=True, nogil=True)
+def _deflections_kernel(position, frame, rotor_centre, shaft_axis, rotation, ref_c2, ref_frame,
+                        flap, edge, torsion):
+    """:meth:`AeroelasticRotor.deflections`: the undeformed c2 point and section frame turned
+    by ``rotation`` (ground frame of the rigidly rotated blade), the displacement ``d`` of the
+    c2 point along the shaft axis (flap) and the in-plane direction ``shaft x span /
+    |shaft x span|`` (edge), and the elastic rotation ``log(frame ref^T)`` projected on the
+    nose-up axis ``-(chord x normal)`` (torsion); all filled."""
+    nb, ns = flap.shape
+    ref = np.empty((3, 3))
+    rel = np.empty((3, 3))
+    for b in range(nb):
+        for s in range(ns):
+            for i in range(3):
+                for j in range(3):
+                    ref[i, j] = (rotation[i, 0] * ref_frame[b, s, 0, j] + rotation[i, 1] * ref_frame[b, s, 1, j]
+                                 + rotation[i, 2] * ref_frame[b, s, 2, j])
+            d0 = position[b, s, 0] - (rotor_centre[0] + rotation[0, 0] * ref_c2[b, s, 0]
+                                      + rotation[0, 1] * ref_c2[b, s, 1] + rotation[0, 2] * ref_c2[b, s, 2])
+            d1 = position[b, s, 1] - (rotor_centre[1] + rotation[1, 0] * ref_c2[b, s, 0]
+                                      + rotation[1, 1] * ref_c2[b, s, 1] + rotation[1, 2] * ref_c2[b, s, 2])
+            d2 = position[b, s, 2] - (rotor_centre[2] + rotation[2, 0] * ref_c2[b, s, 0]
+                                      + rotation[2, 1] * ref_c2[b, s, 1] + rotation[2, 2] * ref_c2[b, s, 2])
+            x0, x1, x2 = shaft_axis[0], shaft_axis[1], shaft_axis[2]
+            z0, z1, z2 = ref[0, 2], ref[1, 2], ref[2, 2]
+            t0, t1, t2 = x1 * z2 - x2 * z1, x2 * z0 - x0 * z2, x0 * z1 - x1 * z0
+            tn = np.sqrt(t0 * t0 + t1 * t1 + t2 * t2)
+            flap[b, s] = d0 * x0 + d1 * x1 + d2 * x2
+            edge[b, s] = (d0 * t0 + d1 * t1 + d2 * t2) / tn
+            for i in range(3):  # deformed * ref^T
+                for k in range(3):
+                    rel[i, k] = frame[b, s, i, 0] * ref[k, 0] + frame[b, s, i, 1] * ref[k, 1] \
+                        + frame[b, s, i, 2] * ref[k, 2]
+            tr = min(max((rel[0, 0] + rel[1, 1] + rel[2, 2] - 1.0) * 0.5, -1.0), 1.0)
+            th = np.arccos(tr)
+            sn = np.sin(th)
+            fac = 1.0 + th * th / 6.0 if sn < 1e-8 else th / sn
+            r0 = 0.5 * (rel[2, 1] - rel[1, 2]) * fac
+            r1 = 0.5 * (rel[0, 2] - rel[2, 0]) * fac
+            r2 = 0.5 * (rel[1, 0] - rel[0, 1]) * fac
+            c0, c1, c2 = frame[b, s, 0, 0], frame[b, s, 1, 0], frame[b, s, 2, 0]
+            n0, n1, n2 = frame[b, s, 0, 1], frame[b, s, 1, 1], frame[b, s, 2, 1]
+            torsion[b, s] = -(r0 * (c1 * n2 - c2 * n1) + r1 * (c2 * n0 - c0 * n2) + r2 * (c0 * n1 - c1 * n0))

@@ -132,3 +132,85 @@ def interpolate_sections(q, qt, idx, ref_pos, ref_ang, ref_rot_T, element, xi, c
             vel[k, s, 0] += o1 * d2 - o2 * d1
             vel[k, s, 1] += o2 * d0 - o0 * d2
             vel[k, s, 2] += o0 * d1 - o1 * d0
+
+
+@njit(cache=True, nogil=True)
+def ground_kinematics(q, qt, idx, ref_pos, ref_ang, ref_rot_T, element, xi, c2_arm, ref_frame,
+                      R_ground, rotor_centre, position, frame, velocity, omega, axis_position):
+    """:func:`interpolate_sections` turned into the ground frame (``x_ground = rotor_centre +
+    R_ground x`` for points, ``R_ground v`` for vectors and frames), filling ``position`` (c2
+    point), ``velocity`` (of the c2 point), ``omega``, ``axis_position [nb, ns, 3]`` and
+    ``frame [nb, ns, 3, 3]``; the products in numpy's order (``c2 @ R_ground.T``,
+    ``R_ground @ frame``) so that an axis-aligned ``R_ground`` gives the same bits."""
+    nb, ns = idx.shape[0], element.size
+    axis = np.empty((nb, ns, 3))
+    vel = np.empty((nb, ns, 3))
+    w = np.empty((nb, ns, 3))
+    c2 = np.empty((nb, ns, 3))
+    fr = np.empty((nb, ns, 3, 3))
+    interpolate_sections(q, qt, idx, ref_pos, ref_ang, ref_rot_T, element, xi, c2_arm,
+                         ref_frame, axis, vel, w, c2, fr)
+    R = R_ground
+    for k in range(nb):
+        for s in range(ns):
+            for i in range(3):
+                position[k, s, i] = rotor_centre[i] + (c2[k, s, 0] * R[i, 0] + c2[k, s, 1] * R[i, 1]
+                                                       + c2[k, s, 2] * R[i, 2])
+                axis_position[k, s, i] = rotor_centre[i] + (
+                    axis[k, s, 0] * R[i, 0] + axis[k, s, 1] * R[i, 1] + axis[k, s, 2] * R[i, 2])
+                velocity[k, s, i] = vel[k, s, 0] * R[i, 0] + vel[k, s, 1] * R[i, 1] \
+                    + vel[k, s, 2] * R[i, 2]
+                omega[k, s, i] = w[k, s, 0] * R[i, 0] + w[k, s, 1] * R[i, 1] + w[k, s, 2] * R[i, 2]
+                for j in range(3):
+                    frame[k, s, i, j] = R[i, 0] * fr[k, s, 0, j] + R[i, 1] * fr[k, s, 1, j] \
+                        + R[i, 2] * fr[k, s, 2, j]
+
+
+@njit(cache=True, nogil=True)
+def lump_loads(force, moment, has_moment, width, offset, position, frame, axis_position,
+               element, xi, R_ground, node_force, node_moment):
+    """Consistent node loads of per-length station loads (:meth:`RotorModel.nodal_loads`):
+    strip ``F = width force`` at ``p = position + frame[:, 0] offset_c + frame[:, 1]
+    offset_n``, moment ``M = (p - axis) x F (+ width moment)``, node ``i`` of the element
+    gets ``N_i F`` and ``N_i M`` (linear shape functions: ``1 - xi`` and ``xi``); the node
+    sums (ground frame) turned into the Exudyn frame, ``node_force = sum @ R_ground``.
+    Fills ``node_force``, ``node_moment [nb, nn, 3]``."""
+    nb, nn, ns = node_force.shape[0], node_force.shape[1], element.size
+    fg = np.zeros((nn, 3))
+    mg = np.zeros((nn, 3))
+    R = R_ground
+    for k in range(nb):
+        fg[:] = 0.0
+        mg[:] = 0.0
+        for s in range(ns):
+            wd = width[s]
+            f0, f1, f2 = force[k, s, 0] * wd, force[k, s, 1] * wd, force[k, s, 2] * wd
+            o0, o1 = offset[s, 0], offset[s, 1]
+            a0 = position[k, s, 0] + frame[k, s, 0, 0] * o0 + frame[k, s, 0, 1] * o1 - axis_position[k, s, 0]
+            a1 = position[k, s, 1] + frame[k, s, 1, 0] * o0 + frame[k, s, 1, 1] * o1 - axis_position[k, s, 1]
+            a2 = position[k, s, 2] + frame[k, s, 2, 0] * o0 + frame[k, s, 2, 1] * o1 - axis_position[k, s, 2]
+            m0 = a1 * f2 - a2 * f1
+            m1 = a2 * f0 - a0 * f2
+            m2 = a0 * f1 - a1 * f0
+            if has_moment:
+                m0 += moment[k, s, 0] * wd
+                m1 += moment[k, s, 1] * wd
+                m2 += moment[k, s, 2] * wd
+            e = element[s]
+            n0, n1 = 1.0 - xi[s], xi[s]
+            fg[e, 0] += n0 * f0
+            fg[e, 1] += n0 * f1
+            fg[e, 2] += n0 * f2
+            fg[e + 1, 0] += n1 * f0
+            fg[e + 1, 1] += n1 * f1
+            fg[e + 1, 2] += n1 * f2
+            mg[e, 0] += n0 * m0
+            mg[e, 1] += n0 * m1
+            mg[e, 2] += n0 * m2
+            mg[e + 1, 0] += n1 * m0
+            mg[e + 1, 1] += n1 * m1
+            mg[e + 1, 2] += n1 * m2
+        for n in range(nn):
+            for j in range(3):
+                node_force[k, n, j] = fg[n, 0] * R[0, j] + fg[n, 1] * R[1, j] + fg[n, 2] * R[2, j]
+                node_moment[k, n, j] = mg[n, 0] * R[0, j] + mg[n, 1] * R[1, j] + mg[n, 2] * R[2, j]

@@ -36,6 +36,8 @@ upwind (towards feather), as HAWC2/NREL.
 from __future__ import annotations
 
 import math
+from collections import deque
+from itertools import repeat
 
 import numpy as np
 
@@ -44,7 +46,7 @@ from structures.config import StructureConfig
 from structures.errors import StructureInputError
 from structures.htc import read_htc, rot_x, rot_y, rot_z
 from structures.kinematics import BladeKinematics, LoadFunction, Stations, _cross  # noqa: F401
-from structures.kinematics_kernel import interpolate_sections
+from structures.kinematics_kernel import ground_kinematics, interpolate_sections, lump_loads
 from structures.layout import (HAWC2_TO_GROUND, RotorLayout,  # noqa: F401
                                blade_structure_from_htc, rotor_layout_from_htc)
 from structures.prestress import prestress_rotating_frame
@@ -275,6 +277,7 @@ class RotorModel:
         self._ref_rot_T = np.swapaxes(ref_rot, -1, -2).copy()
         self._force_list = list(self._force_loads.ravel())
         self._torque_list = list(self._torque_loads.ravel())
+        self._load_list = self._force_list + self._torque_list  # order of set_node_loads
         self.time = 0.0
         self._kinematics_cache = None
         self._station_arrays = {}  # id(stations) -> contiguous arrays for the kinematics kernel
@@ -521,18 +524,25 @@ class RotorModel:
         nb, ns = self._idx6.shape[0], st.s.size
         axis, vel, omega, c2 = (np.empty((nb, ns, 3)) for _ in range(4))
         frame = np.empty((nb, ns, 3, 3))
-        cached = self._station_arrays.get(id(st))
-        if cached is None or cached[0] is not st:
-            cached = self._station_arrays[id(st)] = (
-                st, np.ascontiguousarray(st.element, dtype=np.int64),
-                np.ascontiguousarray(st.xi, dtype=float),
-                np.ascontiguousarray(st.ref_c2 - st.ref_axis), np.ascontiguousarray(st.ref_frame))
-        _, element, xi, arm, ref_frame = cached
+        element, xi, arm, ref_frame = self._kernel_stations(st)[1:5]
         interpolate_sections(np.ascontiguousarray(q, dtype=float),
                              np.ascontiguousarray(qt, dtype=float), self._idx6, self.ref_pos,
                              self.ref_ang, self._ref_rot_T, element, xi, arm, ref_frame,
                              axis, vel, omega, c2, frame)
         return axis, vel, omega, c2, frame
+
+    def _kernel_stations(self, st: Stations) -> tuple:
+        """``(st, element, xi, c2 arm, ref_frame, width, offset)`` of the stations as the
+        kernels take them (contiguous; made once per stations object)."""
+        cached = self._station_arrays.get(id(st))
+        if cached is None or cached[0] is not st:
+            cached = self._station_arrays[id(st)] = (
+                st, np.ascontiguousarray(st.element, dtype=np.int64),
+                np.ascontiguousarray(st.xi, dtype=float),
+                np.ascontiguousarray(st.ref_c2 - st.ref_axis), np.ascontiguousarray(st.ref_frame),
+                np.ascontiguousarray(st.width, dtype=float),
+                np.ascontiguousarray(st.offset, dtype=float))
+        return cached
 
     def kinematics(self, st: Stations) -> BladeKinematics:
         """Section kinematics at the stations, ground frame (see :class:`BladeKinematics`).
@@ -544,39 +554,46 @@ class RotorModel:
         sd = self.mbs.systemData
         q = np.array(sd.GetODE2Coordinates())  # copies: the key must not follow the solver
         qt = np.array(sd.GetODE2Coordinates_t())
-        key = (id(st), self.time, self.rotor_acceleration)
+        rotor_acceleration = self.rotor_acceleration
+        key = (id(st), self.time, rotor_acceleration)
         cache = self._kinematics_cache
         if cache is not None and cache[0] == key and np.array_equal(cache[1], q) \
                 and np.array_equal(cache[2], qt):
             return cache[3]
-        kin = self._kinematics(st, q, qt)
+        kin = self._kinematics(st, q, qt, rotor_acceleration)
         for a in (kin.position, kin.frame, kin.velocity, kin.angular_velocity, kin.axis_position):
             a.flags.writeable = False
         self._kinematics_cache = (key, q, qt, kin)
         return kin
 
-    def _kinematics(self, st: Stations, q=None, qt=None) -> BladeKinematics:
+    def _kinematics(self, st: Stations, q=None, qt=None, rotor_acceleration=None) -> BladeKinematics:
+        """:meth:`kinematics` without the cache: :func:`structures.kinematics_kernel.ground_kinematics`
+        from the coordinates ``q``, velocities ``qt`` (default: the current ones)."""
         if q is None:
             sd = self.mbs.systemData
             q, qt = np.asarray(sd.GetODE2Coordinates()), np.asarray(sd.GetODE2Coordinates_t())
-        axis, vel, omega, c2, frame = self._interp(st, q, qt)
-        Rg = self.R_ground
-        RgT = Rg.T
+        q = np.ascontiguousarray(q, dtype=float)
+        qt = np.ascontiguousarray(qt, dtype=float)
+        if rotor_acceleration is None:
+            rotor_acceleration = self.rotor_acceleration
+        nb, ns = self._idx6.shape[0], st.s.size
+        position, velocity, omega, axis = (np.empty((nb, ns, 3)) for _ in range(4))
+        frame = np.empty((nb, ns, 3, 3))
+        element, xi, arm, ref_frame = self._kernel_stations(st)[1:5]
+        ground_kinematics(q, qt, self._idx6, self.ref_pos, self.ref_ang, self._ref_rot_T, element,
+                          xi, arm, ref_frame, self.R_ground, self.rotor_centre, position, frame,
+                          velocity, omega, axis)
         h = self._hub_index
         psi = float(q[h + 3])
-        centre, shaft = self.hub_position_and_axis()
+        centre, shaft = self.hub_position_and_axis(q)
         return BladeKinematics(
-            time=self.time,
-            position=self.rotor_centre + c2 @ RgT,
-            frame=Rg @ frame,
-            velocity=vel @ RgT,
-            angular_velocity=omega @ RgT,
-            azimuth=psi, rotor_speed=float(qt[h + 3]),
-            rotor_acceleration=self.rotor_acceleration,
+            time=self.time, position=position, frame=frame, velocity=velocity,
+            angular_velocity=omega, azimuth=psi, rotor_speed=float(qt[h + 3]),
+            rotor_acceleration=rotor_acceleration,
             shaft_axis=shaft, rotor_centre=centre,
             blade_azimuth=psi + self.blade_azimuth0,
-            axis_position=self.rotor_centre + axis @ RgT,
-            hub_rotation=rxyz_matrix(np.array([q[h + 3], q[h + 4], q[h + 5]], float)))
+            axis_position=axis,
+            hub_rotation=rxyz_matrix(q[h + 3:h + 6]))
 
     def hub_rotation(self) -> np.ndarray:
         """Rotation of the hub node from its reference orientation (model frame, [3,3])."""
@@ -584,12 +601,14 @@ class RotorModel:
         h = self._hub_index
         return rxyz_matrix(np.array([q[h + 3], q[h + 4], q[h + 5]], float))
 
-    def hub_position_and_axis(self):
-        """Rotor centre [3] and downwind shaft axis [3] (ground frame) at the current state: the
-        hub node's (moving with the tower top on the turbine support)."""
+    def hub_position_and_axis(self, q=None):
+        """Rotor centre [3] and downwind shaft axis [3] (ground frame) at the coordinates ``q``
+        (default: the current ones): the hub node's (moving with the tower top on the turbine
+        support)."""
         if self.turbine is None:
             return self.rotor_centre.copy(), self.shaft_axis.copy()
-        q = np.asarray(self.mbs.systemData.GetODE2Coordinates())
+        if q is None:
+            q = np.asarray(self.mbs.systemData.GetODE2Coordinates())
         h = self._hub_index
         R = rxyz_matrix(q[h + 3:h + 6])
         return self.rotor_centre + self.R_ground @ q[h:h + 3], self.R_ground @ R[:, 0]
@@ -607,26 +626,22 @@ class RotorModel:
         """
         if kin is None:
             kin = self.kinematics(st)
-        Rg = self.R_ground
-        wdt = st.width[None, :, None]
-        F = np.asarray(force, float) * wdt  # ground frame
-        point = kin.position + kin.frame[..., 0] * st.offset[None, :, 0, None] + \
-            kin.frame[..., 1] * st.offset[None, :, 1, None]
-        M = _cross(point - kin.axis_position, F)
-        if moment is not None:
-            M = M + np.asarray(moment, float) * wdt
-        W = st.lumping
-        fn = np.matmul(W, F) @ Rg  # [nb, nn, 3], Exudyn frame
-        mn = np.matmul(W, M) @ Rg
+        nb, nn = self._idx6.shape[:2]
+        fn, mn = np.empty((nb, nn, 3)), np.empty((nb, nn, 3))
+        element, xi, width, offset = (self._kernel_stations(st)[i] for i in (1, 2, 5, 6))
+        force = np.ascontiguousarray(force, dtype=float)
+        moment_given = moment is not None
+        moment = np.ascontiguousarray(moment, dtype=float) if moment_given else force
+        lump_loads(force, moment, moment_given, width, offset, kin.position, kin.frame,
+                   kin.axis_position, element, xi, self.R_ground, fn, mn)
         return fn, mn
 
     def set_node_loads(self, fn: np.ndarray, mn: np.ndarray) -> None:
-        """Set node forces/moments ``[nb,nn,3]`` (Exudyn frame) on the model's loads."""
-        setp = self.mbs.SetLoadParameter
-        for ld, v in zip(self._force_list, fn.reshape(-1, 3).tolist()):
-            setp(ld, "loadVector", v)
-        for ld, v in zip(self._torque_list, mn.reshape(-1, 3).tolist()):
-            setp(ld, "loadVector", v)
+        """Set node forces/moments ``[nb,nn,3]`` (Exudyn frame) on the model's loads (one
+        ``SetLoadParameter`` per load: Exudyn 1.13.6 has no call that sets several)."""
+        values = np.concatenate((np.reshape(fn, (-1, 3)), np.reshape(mn, (-1, 3)))).tolist()
+        deque(map(self.mbs.SetLoadParameter, self._load_list, repeat("loadVector"), values),
+              maxlen=0)
         self._last_loads = (fn, mn)
 
     @property
