@@ -63,7 +63,7 @@ class AeroelasticRotor:
         self._pulse = pulse if pulse.amplitude != 0.0 else None
         self._pulse_shape = (pulse.amplitude * pulse.blade_factors(self.n_blades)[:, None]
                              * (self.blade.radius_calc / self.blade.rotor_radius)[None, :])
-        self.timing = {"aero": 0.0, "coupling": 0.0}
+        self.timing = {"aero": 0.0, "aero_points": 0.0}  # wall time [s] in _loads
         self.aero_calls = 0
         kin0 = self.model.kinematics(self.stations)
         self.aero_state = self.aero.initial_state(self.section_kinematics(0.0, kin0))
@@ -111,7 +111,7 @@ class AeroelasticRotor:
         loads, state = self.aero.step(self.aero_state, skin, self.dt)
         toc = time.perf_counter()
         self.timing["aero"] += toc - tac
-        self.timing["coupling"] += tac - tic
+        self.timing["aero_points"] += tac - tic
         self.aero_calls += 1
         self._pending = (loads, state)
         force = loads.force

@@ -32,18 +32,23 @@ RPM = np.pi / 30.0
 DT = 0.02
 
 
-def export(rev: str, dest: Path) -> None:
-    """``aeroelastic/`` of ``rev`` as package ``aeroelastic_before`` and its ``cases/``."""
-    data = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "aeroelastic", "cases"],
+def export(rev: str, dest: Path, packages=("aeroelastic",)) -> None:
+    """``packages`` and ``cases/`` of ``rev`` into ``dest``, each package renamed to
+    ``<name>_before`` (its imports of all of them renamed alike)."""
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", rev, *packages, "cases"],
                           check=True, capture_output=True).stdout
     with tarfile.open(fileobj=BytesIO(data)) as tar:
         tar.extractall(dest, filter="data")
-    (dest / "aeroelastic").rename(dest / OLD)
-    for py in (dest / OLD).rglob("*.py"):
-        text = py.read_text()
-        text = re.sub(r"\baeroelastic\.", f"{OLD}.", text)
-        text = re.sub(r"\bfrom aeroelastic import\b", f"from {OLD} import", text)
-        py.write_text(text)
+    for name in packages:
+        (dest / name).rename(dest / f"{name}_before")
+    for name in packages:
+        for py in (dest / f"{name}_before").rglob("*.py"):
+            text = py.read_text()
+            for other in packages:
+                text = re.sub(rf"\b{other}\.", f"{other}_before.", text)
+                text = re.sub(rf"\bfrom {other} import\b", f"from {other}_before import", text)
+                text = re.sub(rf"^import {other}\b", f"import {other}_before", text, flags=re.M)
+            py.write_text(text)
 
 
 def model(package: str, name: str):

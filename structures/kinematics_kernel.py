@@ -136,13 +136,17 @@ def interpolate_sections(q, qt, idx, ref_pos, ref_ang, ref_rot_T, element, xi, c
 
 @njit(cache=True, nogil=True)
 def ground_kinematics(q, qt, idx, ref_pos, ref_ang, ref_rot_T, element, xi, c2_arm, ref_frame,
-                      R_ground, rotor_centre, position, frame, velocity, omega, axis_position):
+                      R_ground, rotor_centre, hub_index, position, frame, velocity, omega,
+                      axis_position, hub_rotation):
     """:func:`interpolate_sections` turned into the ground frame (``x_ground = rotor_centre +
     R_ground x`` for points, ``R_ground v`` for vectors and frames), filling ``position`` (c2
     point), ``velocity`` (of the c2 point), ``omega``, ``axis_position [nb, ns, 3]`` and
     ``frame [nb, ns, 3, 3]``; the products in numpy's order (``c2 @ R_ground.T``,
-    ``R_ground @ frame``) so that an axis-aligned ``R_ground`` gives the same bits."""
+    ``R_ground @ frame``) so that an axis-aligned ``R_ground`` gives the same bits. Also the
+    hub node's rotation ``hub_rotation [3, 3]`` (model frame) from its Rxyz coordinates at
+    ``q[hub_index + 3:hub_index + 6]``."""
     nb, ns = idx.shape[0], element.size
+    rxyz_matrix_into(q[hub_index + 3], q[hub_index + 4], q[hub_index + 5], hub_rotation)
     axis = np.empty((nb, ns, 3))
     vel = np.empty((nb, ns, 3))
     w = np.empty((nb, ns, 3))

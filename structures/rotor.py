@@ -552,9 +552,9 @@ class RotorModel:
         Newton residual, and for the start-of-step state after the previous step's end); its
         arrays are read-only."""
         sd = self.mbs.systemData
-        q = np.array(sd.GetODE2Coordinates())  # copies: the key must not follow the solver
-        qt = np.array(sd.GetODE2Coordinates_t())
-        rotor_acceleration = self.rotor_acceleration
+        q = sd.GetODE2Coordinates()  # copies: the key must not follow the solver
+        qt = sd.GetODE2Coordinates_t()
+        rotor_acceleration = float(sd.GetODE2Coordinates_tt(copy=False)[self._hub_index + 3])
         key = (id(st), self.time, rotor_acceleration)
         cache = self._kinematics_cache
         if cache is not None and cache[0] == key and np.array_equal(cache[1], q) \
@@ -571,29 +571,29 @@ class RotorModel:
         from the coordinates ``q``, velocities ``qt`` (default: the current ones)."""
         if q is None:
             sd = self.mbs.systemData
-            q, qt = np.asarray(sd.GetODE2Coordinates()), np.asarray(sd.GetODE2Coordinates_t())
-        q = np.ascontiguousarray(q, dtype=float)
-        qt = np.ascontiguousarray(qt, dtype=float)
+            q, qt = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
         if rotor_acceleration is None:
             rotor_acceleration = self.rotor_acceleration
         nb, ns = self._idx6.shape[0], st.s.size
-        position, velocity, omega, axis = (np.empty((nb, ns, 3)) for _ in range(4))
+        vectors = np.empty((4, nb, ns, 3))  # position, velocity, angular velocity, axis point
         frame = np.empty((nb, ns, 3, 3))
+        hub_rotation = np.empty((3, 3))
         element, xi, arm, ref_frame = self._kernel_stations(st)[1:5]
-        ground_kinematics(q, qt, self._idx6, self.ref_pos, self.ref_ang, self._ref_rot_T, element,
-                          xi, arm, ref_frame, self.R_ground, self.rotor_centre, position, frame,
-                          velocity, omega, axis)
         h = self._hub_index
+        ground_kinematics(np.ascontiguousarray(q, dtype=float), np.ascontiguousarray(qt, dtype=float),
+                          self._idx6, self.ref_pos, self.ref_ang, self._ref_rot_T, element, xi,
+                          arm, ref_frame, self.R_ground, self.rotor_centre, h, vectors[0], frame,
+                          vectors[1], vectors[2], vectors[3], hub_rotation)
         psi = float(q[h + 3])
         centre, shaft = self.hub_position_and_axis(q)
         return BladeKinematics(
-            time=self.time, position=position, frame=frame, velocity=velocity,
-            angular_velocity=omega, azimuth=psi, rotor_speed=float(qt[h + 3]),
+            time=self.time, position=vectors[0], frame=frame, velocity=vectors[1],
+            angular_velocity=vectors[2], azimuth=psi, rotor_speed=float(qt[h + 3]),
             rotor_acceleration=rotor_acceleration,
             shaft_axis=shaft, rotor_centre=centre,
             blade_azimuth=psi + self.blade_azimuth0,
-            axis_position=axis,
-            hub_rotation=rxyz_matrix(q[h + 3:h + 6]))
+            axis_position=vectors[3],
+            hub_rotation=hub_rotation)
 
     def hub_rotation(self) -> np.ndarray:
         """Rotation of the hub node from its reference orientation (model frame, [3,3])."""

@@ -10,6 +10,16 @@ from structures.config import SolverOptions
 from structures.kinematics import BladeKinematics, LoadFunction, Stations
 
 
+def empty_timing() -> dict:
+    """Wall time [s] spent in :class:`RotorSimulation`'s Python callbacks, by part:
+    ``callbacks`` all of it (Newton residual and end-of-step callbacks), of which
+    ``kinematics`` the section kinematics from the nodes, ``load_fn`` the user's load
+    function, ``lumping`` the node loads from the station loads, ``set_loads`` setting them in
+    Exudyn; the rest of ``callbacks`` is the callbacks' own Python and ``on_step``."""
+    return {"callbacks": 0.0, "kinematics": 0.0, "load_fn": 0.0, "lumping": 0.0,
+            "set_loads": 0.0}
+
+
 class RotorSimulation:
     """Implicit time stepping of a :class:`RotorModel` with a user load callback.
 
@@ -77,23 +87,33 @@ class RotorSimulation:
         skip_predictor = options.predictor_loads == "previous"
         if newton_loads:
             def pre_newton(mbs_, t, newton_it, disc_it):
+                tic = time.perf_counter()
                 self.model.time = t
-                if skip_predictor and newton_it == 0:
-                    return  # the last converged step's loads stay applied
-                self._step_load_calls += 1
-                self._update_loads(t)
+                if not (skip_predictor and newton_it == 0):  # else the last step's loads stay
+                    self._step_load_calls += 1
+                    self._update_loads(t)
+                self.timing["callbacks"] += time.perf_counter() - tic
             mbs.SetPreNewtonResidualUserFunction(pre_newton)
         elif load_fn is not None:
             def pre_step(mbs_, t):
                 if self._start_loads_ready:  # restart() evaluated them at the true start state
                     self._start_loads_ready = False
                     return True
+                tic = time.perf_counter()
                 self.model.time = t - dt
                 self._update_loads(t - dt)
+                self.timing["callbacks"] += time.perf_counter() - tic
                 return True
             mbs.SetPreStepUserFunction(pre_step)
 
         def post_step(mbs_, t):
+            tic = time.perf_counter()
+            try:
+                return finish_step(t)
+            finally:
+                self.timing["callbacks"] += time.perf_counter() - tic
+
+        def finish_step(t):
             if t <= self.time + 0.5 * dt:
                 return True  # SolveSteps also calls it at its start
             self.steps += 1
@@ -120,19 +140,23 @@ class RotorSimulation:
         self.steps = 0
         self.wall_time = 0.0
         self.last_kinematics: BladeKinematics | None = None  # at the last on_step call
-        # wall time [s] of the Python side: section kinematics from the nodes, load lumping
-        self.timing = {"kinematics": 0.0, "loads": 0.0}
+        self.timing = empty_timing()
 
     def _update_loads(self, t: float) -> None:
         self.load_calls += 1
-        tic = time.perf_counter()
+        t0 = time.perf_counter()
         kin = self.model.kinematics(self.stations)
-        tac = time.perf_counter()
+        t1 = time.perf_counter()
         f, m = self.load_fn(t, kin)
-        toc = time.perf_counter()
-        self.model.apply_loads(self.stations, f, m, kin)
-        self.timing["kinematics"] += tac - tic
-        self.timing["loads"] += time.perf_counter() - toc
+        t2 = time.perf_counter()
+        fn, mn = self.model.nodal_loads(self.stations, f, m, kin)
+        t3 = time.perf_counter()
+        self.model.set_node_loads(fn, mn)
+        timing = self.timing
+        timing["kinematics"] += t1 - t0
+        timing["load_fn"] += t2 - t1
+        timing["lumping"] += t3 - t2
+        timing["set_loads"] += time.perf_counter() - t3
 
     def run(self, t_end: float) -> float:
         """Step with ``options.dt`` until ``t_end`` (or ``on_step`` returns False); returns
