@@ -125,6 +125,9 @@ class RunawayRun:
         self.out = Path(out_dir)
         self.quiet = quiet
         self.rotor = AeroelasticRotor(case)
+        blade = self.rotor.blade
+        self._power_arms = (blade.radius_calc, blade.section_width)  # (properties: computed)
+        self._flap_limit = 0.5 * blade.rotor_radius  # a larger flap deflection: blown up
         dt = case.simulation.dt
         self.ts_every = max(1, int(round(1.0 / (case.simulation.output_rate_hz * dt))))
         self.dist_every = max(1, int(round(1.0 / (case.simulation.distribution_rate_hz * dt))))
@@ -219,7 +222,7 @@ class RunawayRun:
                 "tip_flap": d.flap[:, -1],
                 "tip_edge": d.edge[:, -1],
                 "tip_torsion": d.torsion[:, -1],
-                "aero_power": _power(loads, rotor.blade, kin.rotor_speed),
+                "aero_power": _power(loads, *self._power_arms, kin.rotor_speed),
             })
             writer.append("wind", {"time": t, "hub_uvw": rotor.hub_wind(t)})  # free wind at the hub
             self.buffer.append((t, d.flap, d.edge, d.torsion,
@@ -233,10 +236,11 @@ class RunawayRun:
                 "tangential_force": loads.tangential_force,
                 "coupling_factor": loads.coupling_factor,
             })
-        if not (np.all(np.isfinite(d.flap)) and np.all(np.isfinite(loads.force))):
+        flap_max = float(np.max(np.abs(d.flap)))  # NaN if any is (and an overflowing sum)
+        if not (math.isfinite(flap_max) and math.isfinite(float(np.sum(loads.force)))):
             raise Diverged(f"non-finite deflection or load at t = {t:.3f} s")
-        if np.max(np.abs(d.flap)) > 0.5 * rotor.blade.rotor_radius:
-            raise Diverged(f"tip deflection {np.max(np.abs(d.flap)):.1f} m at t = {t:.3f} s")
+        if flap_max > self._flap_limit:
+            raise Diverged(f"tip deflection {flap_max:.1f} m at t = {t:.3f} s")
 
     # ------------------------------------------------------------------ mode
     def _try_mode(self, writer: StreamWriter) -> None:
@@ -572,8 +576,10 @@ def wrap_deg(angle):
     return 180.0 - np.mod(180.0 - np.asarray(angle, float), 360.0)
 
 
-def _power(loads, blade, omega: float) -> float:
-    torque = float(np.sum(loads.tangential_force * blade.radius_calc * blade.section_width))
+def _power(loads, radius, width, omega: float) -> float:
+    """Aerodynamic power [W]: the torque of the tangential forces at the sections' ``radius``
+    over their ``width``, times the rotor speed."""
+    torque = float(np.sum(loads.tangential_force * radius * width))
     return torque * omega
 
 

@@ -16,8 +16,8 @@ folder) timed apart: ``realtime_factor`` counts the coupled steps only,
 - ``newton_python``: the rest of the callbacks (Newton residual and end-of-step callbacks,
   the load function's own Python, the aero state commit);
 - ``driver_python``: ``AeroelasticRotor.step`` outside Exudyn's ``SolveSteps``;
-- ``records``: the driver's records, including the HDF5 writes (every 10 s of wall time and
-  at the end of the timed window: a short window over-counts them).
+- ``records``: the driver's records (deflections, buffered time series), including the HDF5
+  writes that fall in the timed window (every 10 s of wall time).
 """
 from __future__ import annotations
 
@@ -64,10 +64,8 @@ def measure(model: str, seconds: float = 10.0, warmup: float = 5.0, overrides=()
             t2 = time.perf_counter()
             stepping += t1 - t0
             records += t2 - t1
-        t0 = time.perf_counter()
-        writer.close()
-        records += time.perf_counter() - t0
         cpu = time.process_time() - cpu0
+        writer.close()
         rotor.close()
     sim, own = rotor.sim.timing, rotor.timing
     solver = rotor.sim.wall_time - solver0
