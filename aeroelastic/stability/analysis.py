@@ -185,7 +185,11 @@ class StabilityAnalysis:
                 lin = turbine_linearisation(self.linearizer, op.state)
                 modes, eigs = turbine_modes(lin, self.f_max)
                 info = {"method": "dense, every column, multi-blade coordinates",
-                        "coupled_steps": lin.counts["coupled_steps"], "states": lin.chart.size}
+                        "coupled_steps": lin.counts["coupled_steps"], "states": lin.chart.size,
+                        "linearisation_s": lin.wall_time}
+                if lin.eigen_info is not None:  # nw: near-wake columns by induction
+                    info.update(method="near-wake columns by extra old-wake induction, "
+                                "shift-invert, multi-blade coordinates", **lin.eigen_info)
                 del lin
             elif self.method == "dense":
                 lin = coupled_blocks(self.linearizer, op.state)

@@ -53,7 +53,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
-from aeroelastic.stability.linear import CoupledStep, Linearizer, SymmetricJacobian
+from aeroelastic.stability.linear import (NEAR_WAKE_INDUCTION_STEP, CoupledStep, Linearizer,
+                                          SymmetricJacobian, _mul, near_wake_chart_indices)
 from aeroelastic.stability.modes import Mode, label as pattern_label, MIN_BLADE_FREQUENCY
 from aeroelastic.stability.state import AeroCodec, BladeBlocks, RotorState, _field_scales
 from structures.htc import rot_x
@@ -429,6 +430,9 @@ class TurbineLinearizer(Linearizer):
         return ch
 
     def jacobian(self, reference: RotorState, symmetric: bool = False, near_wake: bool = True):
+        """The symmetric block (all blades perturbed alike) by whole coupled steps; with
+        ``near_wake`` its near-wake columns from ``4 ns`` steps with an extra old-wake induction
+        (:func:`_induction_response`) instead of one step per state."""
         if not symmetric:
             raise NotImplementedError("the turbine Jacobian: turbine_linearisation")
         tic = time.perf_counter()
@@ -444,12 +448,30 @@ class TurbineLinearizer(Linearizer):
 
         base = sym(ch.local(st.step(reference)))
         n = m + ch.n_collective
+        nw_idx = near_wake_chart_indices(ch) if near_wake else None
+        cols = np.arange(n)
+        if nw_idx is not None:
+            decay = _step_decay(st)
+            cols = np.setdiff1d(cols, nw_idx.ravel())
         A = np.empty((n, n))
-        for j in range(n):
+        for j in cols:
             z = np.zeros(n)
             z[j] = hs[j]
             x = np.r_[np.tile(z[:m], nb), z[m:]]
             A[:, j] = (sym(ch.local(st.step(ch.state(x)))) - base) / hs[j]
+        if nw_idx is not None:
+            # near-wake columns: the blade-mean decay times the response to an extra old-wake
+            # induction on every blade (exact where the blades' decays are equal)
+            hw = NEAR_WAKE_INDUCTION_STEP * float(h[nw_idx[0, 0, 0, 0]])
+            U = _induction_response(st, ch, nw_idx, decay, range(nb), hw)
+            Us = np.r_[U[:nb * m].reshape(nb, m, -1).mean(axis=0), U[nb * m:]]
+            _, T, ns, nv = nw_idx.shape
+            d = np.broadcast_to(decay.mean(axis=1)[None], nw_idx.shape).ravel()
+            g = np.broadcast_to((np.arange(2)[:, None] * ns + np.arange(ns))[:, None, :, None],
+                                nw_idx.shape).ravel()
+            j = nw_idx.ravel()
+            A[:, j] = Us[:, g] * d
+            A[j, j] += d
         return SymmetricJacobian(ch, reference, A, np.arange(n), np.zeros(0, int), None,
                                  time.perf_counter() - tic,
                                  {"coupled": st.counts["coupled"] - n0})
@@ -460,21 +482,27 @@ class TurbineLinearizer(Linearizer):
 class TurbineLinearisation:
     chart: TurbineChart
     reference: RotorState
-    jacobian: np.ndarray  # J_local, chart coordinates [blade 0 | 1 | 2 | collective]
+    jacobian: object  # J_local, chart coordinates [blade 0 | 1 | 2 | collective]: an array, or
+    # a TurbineNearWakeJacobian (nw)
     dt: float
     rotor_speed: float
     wind: float
     wall_time: float
     counts: dict
     blocks: None = None
+    eigen_info: dict | None = None
 
     def mbc(self, psi: float | None = None) -> np.ndarray:
         """``Phi = M(psi + Omega dt) J M(psi)^-1`` (multi-blade coordinates ``[a_0 | a_c | a_s
         | collective]``); ``psi`` defaults to the chart's."""
         ch = self.chart
         psi = ch.psi if psi is None else psi
-        return mbc_map(self.jacobian, ch.nb, ch.n_blade, ch.model.blade_azimuth0, psi,
-                       psi + self.rotor_speed * self.dt)
+        psi_out = psi + self.rotor_speed * self.dt
+        if isinstance(self.jacobian, TurbineNearWakeJacobian):
+            az = ch.model.blade_azimuth0
+            return MultiBladeNearWakeBlock(self.jacobian, mbc_matrix(psi + az),
+                                           np.linalg.inv(mbc_matrix(psi_out + az)))
+        return mbc_map(self.jacobian, ch.nb, ch.n_blade, ch.model.blade_azimuth0, psi, psi_out)
 
 
 def mbc_matrix(azimuths) -> np.ndarray:
@@ -499,19 +527,239 @@ def mbc_map(J, nb, m, azimuth0, psi_in, psi_out) -> np.ndarray:
     return out
 
 
-def turbine_linearisation(lz: TurbineLinearizer, reference: RotorState) -> TurbineLinearisation:
-    """``J_local`` by finite differences of whole coupled steps, every column."""
+def _induction_response(step: TurbineStep, ch: TurbineChart, nw_idx: np.ndarray,
+                        decay: np.ndarray, blades, hw: float) -> np.ndarray:
+    """``[size, 2 ns]``: the chart response of one step to an extra old-wake induction
+    ``w_old[c, b, s]`` of unit size on each blade ``b`` of ``blades`` at once (group
+    ``c ns + s``), by central differences of size ``hw``: the state of each (c, b, s) that
+    decays least perturbed by ``hw`` over its decay, its own decayed value (``hw``) taken off
+    (:func:`.linear.coupled_blocks`, module docstring of :mod:`.linear`). ``nw_idx``: blade-0
+    chart indices ``[2, T, ns, nv]``; ``decay[T, nb, ns, nv]``."""
+    _, T, ns, nv = nw_idx.shape
+    m = ch.n_blade
+    out = np.empty((ch.size, 2 * ns))
+    for c in range(2):
+        for s in range(ns):
+            x = np.zeros(ch.size)
+            own = []
+            for b in blades:
+                t, v = np.unravel_index(np.argmax(decay[:, b, s, :]), (T, nv))
+                j = b * m + int(nw_idx[c, t, s, v])
+                x[j] = hw / float(decay[t, b, s, v])
+                own.append(j)
+            y = (ch.local(step.step(ch.state(x))) - ch.local(step.step(ch.state(-x)))) / (2 * hw)
+            y[own] -= 1.0
+            out[:, c * ns + s] = y
+    return out
+
+
+def _step_decay(step: TurbineStep) -> np.ndarray:
+    """``decay[T, nb, ns, nv]`` of the last step's near-wake solution (every blade)."""
+    nw = step.rotor.aero.near_wake
+    return nw.decay_factors(*nw.step_geometry(step.model.n_blades))
+
+
+@dataclass
+class TurbineNearWakeJacobian:
+    """``J_local`` whose near-wake columns are not stored (:mod:`.linear`, "Near-wake states";
+    per blade, the turbine is not block-circulant): the column of blade ``b``'s state
+    ``xy[c, t, b, s, v]`` (chart index ``b m + nw_index[a]``) is ``decay[b, a]
+    (response[:, b G + group[a]] + e_j)``, ``G = 2 ns``; ``rest``: the columns ``rest_index``
+    (every other state, the same blade positions on every blade)."""
+
+    rest: np.ndarray  # [n, n_rest]
+    rest_index: np.ndarray
+    nw_index: np.ndarray  # [n_a] blade-0 chart indices of the near-wake states
+    group: np.ndarray  # [n_a]
+    decay: np.ndarray  # [nb, n_a]
+    response: np.ndarray  # [n, nb G] per unit extra old-wake induction
+    nb: int
+    n_blade: int
+
+    @property
+    def shape(self):
+        return (self.rest.shape[0],) * 2
+
+    def dense(self) -> np.ndarray:
+        m, G = self.n_blade, self.response.shape[1] // self.nb
+        out = np.zeros(self.shape)
+        out[:, self.rest_index] = self.rest
+        for b in range(self.nb):
+            j = b * m + self.nw_index
+            out[:, j] = self.response[:, b * G + self.group] * self.decay[b]
+            out[j, j] += self.decay[b]
+        return out
+
+
+class MultiBladeNearWakeBlock:
+    """``Phi = M_out J M_in^-1`` of a :class:`TurbineNearWakeJacobian` without the dense
+    matrix, with the interface of :class:`.linear.NearWakeBlock` (:mod:`.shift_invert`).
+
+    In multi-blade coordinates ``z = (a_0, a_c, a_s)`` of each blade state (``y_k = sum_l
+    T[k, l] z_l`` at the input azimuths, ``z = L y`` at the output ones): ``Phi = L R T`` on
+    the other states (``rest``), plus the rank ``nb G`` part ``(L U) W`` with ``W z_N`` the old-
+    wake inductions of the near-wake states ``z_N`` (blade values ``T z_N`` times the decay,
+    summed per (blade, component, section)), plus the near-wake states' own decay: per state
+    ``a`` the 3 x 3 block ``B_a = L diag(decay[:, a]) T`` over its three multi-blade
+    coordinates (with equal decays on the blades, ``decay_a`` times the rotation by
+    ``-Omega dt`` of ``(a_c, a_s)``: the frame shift). The solve with ``Phi - mu0 I``
+    eliminates the near-wake states exactly (block-diagonal 3 x 3 plus rank ``nb G``)."""
+
+    def __init__(self, J: TurbineNearWakeJacobian, T: np.ndarray, L: np.ndarray):
+        nb, m = J.nb, J.n_blade
+        self.nb, self.m = nb, m
+        n = J.shape[0]
+        self.n = n
+        nbm = nb * m
+        ri = J.rest_index
+        blade_rest = ri[ri < nbm]
+        n_r = blade_rest.size // nb
+        # rows by L, columns (the same blade positions on every blade) by T
+        rest = _rows_mbc(J.rest, L, nb, m)
+        cols = rest[:, :blade_rest.size].reshape(n, nb, n_r)
+        rest[:, :blade_rest.size] = np.einsum("nkr,kl->nlr", cols, T).reshape(n, -1)
+        self.rest = rest
+        self.R = ri  # the same positions in multi-blade coordinates
+        self.N = np.concatenate([l * m + J.nw_index for l in range(nb)])
+        self.n_a = J.nw_index.size
+        self.U = _rows_mbc(J.response, L, nb, m)
+        self.T, self.L = T, L
+        G = J.response.shape[1] // nb
+        self.G = G
+        self.decay = J.decay  # [nb, n_a]
+        import scipy.sparse as sp
+
+        self.S = sp.csr_matrix((np.ones(self.n_a), (J.group, np.arange(self.n_a))),
+                               shape=(G, self.n_a))  # group sums
+        self.group = J.group
+        self.B = np.einsum("ik,ka,kl->ail", L, J.decay, T)  # [n_a, nb, nb]
+        self._parts = None
+
+    @property
+    def shape(self):
+        return (self.n, self.n)
+
+    @property
+    def dtype(self):
+        return np.float64
+
+    def _W(self, xN):
+        """Old-wake inductions ``[nb G, ...]`` of near-wake multi-blade coordinates ``xN``
+        (``[nb n_a, ...]``, coordinate-major)."""
+        X = xN.reshape((self.nb, self.n_a, -1))
+        v = np.einsum("kl,lar->kar", self.T, X) * self.decay[:, :, None]
+        return np.concatenate([self.S @ v[k] for k in range(self.nb)]).reshape(
+            (self.nb * self.G,) + xN.shape[1:])
+
+    def _own(self, Binv, xN):
+        X = xN.reshape((self.nb, self.n_a, -1))
+        return np.einsum("ail,lar->iar", Binv, X).reshape(xN.shape)
+
+    def matvec(self, x):
+        xN = x[self.N]
+        y = _mul(self.rest, x[self.R]) + _mul(self.U, self._W(xN))
+        y[self.N] += self._own(self.B, xN)
+        return y
+
+    def dense(self) -> np.ndarray:
+        out = np.zeros(self.shape)
+        out[:, self.R] = self.rest
+        out[:, self.N] = self.U @ self._W(np.eye(self.N.size))
+        out[np.ix_(self.N, self.N)] += _block_diag(self.B)
+        return out
+
+    def shifted_solver(self, mu0: complex):
+        """``b -> (Phi - mu0 I)^-1 b``: one LU of the other states bordered by the ``nb G``
+        old-wake inductions."""
+        import scipy.sparse as sp
+
+        R, N = self.R, self.N
+        nR, nbG, nb, na = R.size, self.U.shape[1], self.nb, self.n_a
+        A = self.rest[R].astype(complex)
+        A[np.arange(nR), np.arange(nR)] -= mu0
+        Binv = np.linalg.inv(self.B - mu0 * np.eye(nb))  # [n_a, nb, nb]
+        # Winv = W (B - mu0)^-1 as a sparse [nb G, nb n_a]: column (l, a) has the rows (k, g_a)
+        val = np.einsum("ki,ail,ka->kla", self.T, Binv, self.decay)  # [k, l, a]
+        rows = (np.arange(nb)[:, None, None] * self.G + self.group[None, None, :])
+        cols = np.arange(nb)[None, :, None] * na + np.arange(na)[None, None, :]
+        Winv = sp.csr_matrix((val.ravel(), (np.broadcast_to(rows, val.shape).ravel(),
+                                            np.broadcast_to(cols, val.shape).ravel())),
+                             shape=(nbG, nb * na))
+        if self._parts is None:
+            self._parts = (np.ascontiguousarray(self.rest[N]), self.U[R], self.U[N])
+        C, UR, UN = self._parts
+        WC = Winv.real @ C + 1j * (Winv.imag @ C)  # no complex copy of C
+        K = np.block([[A, UR], [WC, np.eye(nbG) + Winv @ UN]])
+        lu = sla.lu_factor(K, overwrite_a=True, check_finite=False)
+
+        def solve(b):
+            b = np.asarray(b, complex)
+            sol = sla.lu_solve(lu, np.r_[b[R], Winv @ b[N]], check_finite=False)
+            xR, z = sol[:nR], sol[nR:]
+            x = np.empty(self.n, complex)
+            x[R] = xR
+            x[N] = self._own(Binv, b[N] - _mul(C, xR) - UN @ z)
+            return x
+
+        return solve
+
+
+def _rows_mbc(X, L, nb, m):
+    """Rows of ``X`` (chart order) in multi-blade coordinates: blade rows by ``L``."""
+    out = np.empty_like(X)
+    nbm = nb * m
+    out[:nbm] = np.einsum("ik,kar->iar", L, X[:nbm].reshape(nb, m, -1)).reshape(nbm, -1)
+    out[nbm:] = X[nbm:]
+    return out
+
+
+def _block_diag(B):
+    """``B[a, i, l]`` as the matrix over coordinate-major indices ``(i, a), (l, a)``."""
+    na, nb, _ = B.shape
+    out = np.zeros((nb * na, nb * na))
+    for i in range(nb):
+        for l in range(nb):
+            out[i * na + np.arange(na), l * na + np.arange(na)] = B[:, i, l]
+    return out
+
+
+def turbine_linearisation(lz: TurbineLinearizer, reference: RotorState,
+                          near_wake: str = "induction") -> TurbineLinearisation:
+    """``J_local`` by finite differences of whole coupled steps, every column; near-wake states
+    (``nw``): ``near_wake = "induction"`` (default) their columns from ``nb x 4 ns`` coupled
+    steps with an extra old-wake induction on one blade (:class:`TurbineNearWakeJacobian`),
+    ``"columns"``: one coupled step per state like every other column (dense)."""
+    if near_wake not in ("induction", "columns"):
+        raise ValueError(f"near_wake must be 'induction' or 'columns', got {near_wake!r}")
     tic = time.perf_counter()
     st = lz.step
     n0 = st.counts["coupled"]
     ch = lz.chart(reference)
     h = ch.step_sizes()
     base = ch.local(st.step(reference))
-    J = np.empty((ch.size, ch.size))
-    for j in range(ch.size):
+    nw_idx = near_wake_chart_indices(ch) if near_wake == "induction" else None
+    nb, m = ch.nb, ch.n_blade
+    if nw_idx is None:
+        cols = np.arange(ch.size)
+    else:
+        decay = _step_decay(st)  # the reference step's (the wake geometry of its first evaluation)
+        a_rest = np.setdiff1d(np.arange(m), nw_idx.ravel())
+        cols = np.r_[np.concatenate([k * m + a_rest for k in range(nb)]),
+                     nb * m + np.arange(ch.n_collective)].astype(int)
+    J = np.empty((ch.size, cols.size))
+    for i, j in enumerate(cols):
         x = np.zeros(ch.size)
         x[j] = h[j]
-        J[:, j] = (ch.local(st.step(ch.state(x))) - base) / h[j]
+        J[:, i] = (ch.local(st.step(ch.state(x))) - base) / h[j]
+    if nw_idx is not None:
+        hw = NEAR_WAKE_INDUCTION_STEP * float(h[nw_idx[0, 0, 0, 0]])
+        U = np.hstack([_induction_response(st, ch, nw_idx, decay, [b], hw) for b in range(nb)])
+        _, T, ns, nv = nw_idx.shape
+        group = np.broadcast_to((np.arange(2)[:, None] * ns + np.arange(ns)[None, :])[:, None, :, None],
+                                nw_idx.shape).ravel()
+        dec = np.stack([np.broadcast_to(decay[None, :, b], nw_idx.shape).ravel()
+                        for b in range(nb)])
+        J = TurbineNearWakeJacobian(J, cols, nw_idx.ravel(), group, dec, U, nb, m)
     return TurbineLinearisation(ch, reference, J, st.dt, ch.omega, st.wind,
                                 time.perf_counter() - tic,
                                 {"coupled_steps": st.counts["coupled"] - n0})
@@ -535,13 +783,23 @@ def _support_masses(model) -> np.ndarray:
 
 
 def turbine_modes(lin: TurbineLinearisation, f_max: float = 8.0, max_damping_ratio: float = 0.95,
-                  psi: float | None = None):
-    """Modes of ``Phi`` (dense LAPACK): ground-frame eigenvalues ``ln(mu) / dt``; shares as
-    :mod:`.modes` from the multi-blade blade motions, plus ``tower`` (mass-weighted squared
-    translations of the support nodes and the hub against the whole). Returns ``(modes,
-    all eigenvalues)``."""
+                  psi: float | None = None, zeta_cover: float | None = None):
+    """Modes of ``Phi``: ground-frame eigenvalues ``ln(mu) / dt``; shares as :mod:`.modes` from
+    the multi-blade blade motions, plus ``tower`` (mass-weighted squared translations of the
+    support nodes and the hub against the whole). Dense LAPACK, or with near-wake states
+    (:class:`MultiBladeNearWakeBlock`) every mode of 0.1 Hz-``f_max``, damping ratio
+    -0.2..``zeta_cover`` (0.2) by shift-invert (:mod:`.shift_invert`; ``lin.eigen_info``; the
+    eigenvalues returned are then those found). Returns ``(modes, all eigenvalues)``."""
     ch = lin.chart
     Phi = lin.mbc(psi)
+    if isinstance(Phi, MultiBladeNearWakeBlock):
+        from aeroelastic.stability.shift_invert import ZETA_COVER, shift_invert_eigen
+
+        mu, V, info = shift_invert_eigen(Phi, lin.dt, f_max, frame_omega=None,
+                                         zeta_cover=ZETA_COVER if zeta_cover is None else zeta_cover)
+        info["decay_blade_spread"] = float(np.max(np.ptp(lin.jacobian.decay, axis=0)))
+        lin.eigen_info = info
+        return modes_from_mbc(ch, lin.dt, lin.rotor_speed, mu, V, f_max, max_damping_ratio)
     live = np.flatnonzero(np.any(Phi != 0.0, axis=0))
     mu, vr = sla.eig(Phi[np.ix_(live, live)], overwrite_a=True, check_finite=False)
     V = np.zeros((Phi.shape[0], mu.size), complex)
@@ -696,18 +954,23 @@ def azimuth_check(lz: TurbineLinearizer, reference: RotorState, angle_deg: float
 def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: TurbineLinearizer,
                                  start: RotorState | None = None, wind0: float | None = None,
                                  lin=None, tolerance: float = 0.05, max_iterations: int = 30,
-                                 quiet: bool = True):
+                                 quiet: bool = True, relax_steps: int = 300,
+                                 max_relaxations: int = 6):
     """The runaway operating point on the turbine (:mod:`.operating_point`'s problem: the wind
     at which ``rpm`` is a steady state, every state settled, the tower deflected) by Newton on
     (blade mean, collective) with the symmetric block by whole coupled steps
     (:meth:`TurbineLinearizer.jacobian`, the wind in place of the rotor-speed unknown), kept
     while the residual falls by more than half per iteration (else recomputed), with a halving
-    line search. ``start``/``wind0``/``lin`` continue from a neighbouring speed. Returns
+    line search; where that fails (a kink of a non-smooth state, ``nw``), ``relax_steps`` plain
+    coupled steps at the rotor speed held (:func:`.operating_point.relax`, module docstring item
+    3), at most ``max_relaxations`` times. ``start``/``wind0``/``lin`` continue from a
+    neighbouring speed. Returns
     ``(OperatingPoint, the symmetric Jacobian)``. (The Newton-Krylov of :mod:`.operating_point`
     with this block as preconditioner did not lower the residual from the cold start here.)"""
     from aeroelastic.stability.operating_point import (NOISE_RESIDUAL, OperatingPoint,
                                                        OperatingPointError, _kinematics,
-                                                       _sym_expand, _sym_project, presettle)
+                                                       _sym_expand, _sym_project, presettle,
+                                                       relax)
 
     tic = time.perf_counter()
     lz = linearizer
@@ -724,6 +987,7 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
         state = ch.state(x)
     sj = lin
     n_jac = 0
+    n_relax = relax_total = 0
 
     def residual(st_, wind_):
         step.wind = wind_
@@ -779,10 +1043,27 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
         else:
             if norm < NOISE_RESIDUAL:
                 break
-            raise OperatingPointError(
-                f"operating point at {rpm:.2f} rpm: the Newton step does not lower the residual "
-                f"{norm:.3g} (wind {wind:.3f} m/s)")
-        if norm_t > 0.5 * norm:
+            if n_relax >= max_relaxations:
+                raise OperatingPointError(
+                    f"operating point at {rpm:.2f} rpm: the Newton step does not lower the "
+                    f"residual {norm:.3g} (wind {wind:.3f} m/s) after {n_relax} relaxations")
+            # Newton stalls on a kink: plain coupled steps (operating_point.py, item 3)
+            trial, ch_t, r_t, norm_t, k, diverged = relax(step, lz, state, wind, relax_steps,
+                                                          omega, tolerance)
+            step.wind = wind
+            if ch_t is None or (diverged and norm_t >= norm):
+                raise OperatingPointError(
+                    f"operating point at {rpm:.2f} rpm: the Newton step does not lower the "
+                    f"residual {norm:.3g} (wind {wind:.3f} m/s), nor do plain coupled steps")
+            if not quiet:
+                print(f"    Newton stalls: {k} plain coupled steps, residual {norm:.3g} -> "
+                      f"{norm_t:.3g}", flush=True)
+            n_relax += 1
+            relax_total += k
+            ch_t = lz.chart(trial)
+            asym_t, dwind = asym, 0.0
+            A = None  # a fresh Jacobian and wind column at the relaxed state
+        if A is not None and norm_t > 0.5 * norm:
             A = None  # slow: a fresh Jacobian at the new state
         state, wind = ch_t.ref, wind + dwind
         ch, r, norm, asym = ch_t, r_t, norm_t, asym_t
@@ -792,6 +1073,7 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
     op = OperatingPoint(rpm=ch.omega * 30.0 / math.pi, wind=wind, state=state, residual=norm,
                         rotor_acceleration=float(r[ch.n_blade]) / step.dt, iterations=it,
                         jacobians=n_jac, wall_time=time.perf_counter() - tic,
+                        relaxations=n_relax, relaxation_steps=relax_total,
                         coupled_steps=step.counts["coupled"] - steps0)
     d = step.rotor.deflections(_kinematics(step, state))
     op.tip_flap, op.tip_torsion = float(d.flap[0, -1]), float(d.torsion[0, -1])
