@@ -114,6 +114,38 @@ def test_mbc_map_of_a_circulant_jacobian_gives_the_rigid_frame_shift():
         assert np.min(np.abs(got - e)) < 1e-10
 
 
+def test_multiblade_near_wake_block_is_the_mbc_map_of_its_jacobian():
+    """The structured ``Phi`` (near-wake columns as decay x old-wake-induction response, per
+    blade, unequal decays) equals ``mbc_map`` of the same Jacobian made dense, in products and
+    in the shifted solve that eliminates the near-wake states."""
+    from aeroelastic.stability.support import (MultiBladeNearWakeBlock, TurbineNearWakeJacobian,
+                                               mbc_map, mbc_matrix)
+
+    rng = np.random.default_rng(0)
+    nb, m, c = 3, 9, 4
+    nw_index = np.arange(3, 9)
+    group = np.array([0, 0, 0, 1, 1, 1])
+    a_rest = np.setdiff1d(np.arange(m), nw_index)
+    rest_index = np.r_[np.concatenate([k * m + a_rest for k in range(nb)]), nb * m + np.arange(c)]
+    n = nb * m + c
+    J = TurbineNearWakeJacobian(rng.standard_normal((n, rest_index.size)) * 0.3, rest_index,
+                                nw_index, group, rng.uniform(0.2, 0.95, (nb, nw_index.size)),
+                                rng.standard_normal((n, 2 * nb)) * 0.2, nb, m)
+    dense = J.dense()
+    assert np.all(dense[nw_index + m, nw_index + m] != 0.0)
+    az0 = -2 * np.pi * np.arange(nb) / nb
+    psi, turn = 0.3, 0.05
+    Phi = mbc_map(dense, nb, m, az0, psi, psi + turn)
+    blk = MultiBladeNearWakeBlock(J, mbc_matrix(psi + az0), np.linalg.inv(mbc_matrix(psi + turn + az0)))
+    assert np.allclose(blk.dense(), Phi, rtol=0, atol=1e-14)
+    x = rng.standard_normal((n, 2)) + 1j * rng.standard_normal((n, 2))
+    assert np.allclose(blk.matvec(x), Phi @ x, rtol=0, atol=1e-13)
+    mu0 = 0.9 * np.exp(0.3j)
+    b = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    ref = np.linalg.solve(Phi - mu0 * np.eye(n), b)
+    assert np.allclose(blk.shifted_solver(mu0)(b), ref, rtol=0, atol=1e-11 * np.abs(ref).max())
+
+
 # ----------------------------------------------------------------------------- slow
 def _turbine_point(overrides, start_tolerance=None):
     """Operating point and modes of the small rotor on the turbine; ``start_tolerance``: the
@@ -208,3 +240,78 @@ def test_turbine_least_damped_mode_grows_as_a_time_simulation(small_turbine):
     r = cross_check(small_turbine["step"], small_turbine["lin"], md, seconds=4.0, amplitude=1e-4)
     assert r["frequency_fit_hz"] == pytest.approx(md.frequency_hz, rel=1e-2)
     assert abs(r["damping_ratio_fit"] - md.damping_ratio) < 1e-3
+
+
+# ----------------------------------------------------------------------------- slow, nw
+NW = ["aero.model=nw", "structure.n_elements=6", "aero.n_sections=10", "structure.support=turbine"]
+
+
+@pytest.fixture(scope="module")
+def small_turbine_nw():
+    d = _turbine_point(NW)
+    yield d
+    d["step"].close()
+
+
+@pytest.mark.slow
+def test_turbine_nw_near_wake_columns_and_modes_against_brute_force(small_turbine_nw):
+    """Near wake on the turbine: the near-wake columns of every blade from 4 ns coupled steps
+    with an extra old-wake induction on that blade, against one coupled step per state (brute
+    force, 2623 states): the other columns identical, the near-wake ones to the brute force's
+    noise (small decays: :mod:`.linear`); shift-invert on the structured multi-blade map
+    against LAPACK on the brute-force ``Phi``: every mode of 0.1-8 Hz, damping ratio < 0.2."""
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability.support import turbine_linearisation, turbine_modes
+
+    d = small_turbine_nw
+    lin = d["lin"]
+    J = lin.jacobian
+    assert lin.eigen_info["covered"]
+    with threadpool_limits(limits=1):
+        brute = turbine_linearisation(d["lz"], d["op"].state, near_wake="columns")
+        ref, _ = turbine_modes(brute)
+    F, B = J.dense(), brute.jacobian
+    assert np.array_equal(F[:, J.rest_index], B[:, J.rest_index])  # the same steps
+    m = lin.chart.n_blade
+    for b in range(3):
+        j = b * m + J.nw_index
+        strong = J.decay[b] > 1e-2
+        err = np.linalg.norm(F[:, j] - B[:, j], axis=0) / np.linalg.norm(B[:, j], axis=0)
+        assert np.median(err[strong]) < 1e-4 and np.max(err[strong]) < 5e-3
+    modes = _region(ref)
+    assert len(modes) >= 20
+    for md in modes:
+        o = min(d["modes"], key=lambda x: abs(x.eigenvalue - md.eigenvalue))
+        assert abs(o.eigenvalue - md.eigenvalue) < 1e-4 * abs(md.eigenvalue), md.label
+        assert o.label == md.label
+
+
+@pytest.mark.slow
+def test_turbine_nw_least_damped_mode_grows_as_a_time_simulation(small_turbine_nw):
+    """Issue 10 item 3 on the turbine with the near wake: frequency within 1 %, damping ratio
+    within 0.1 percentage points."""
+    from aeroelastic.stability.analysis import least_damped
+    from aeroelastic.stability.support import cross_check
+
+    md = least_damped(small_turbine_nw["modes"])
+    r = cross_check(small_turbine_nw["step"], small_turbine_nw["lin"], md, seconds=4.0,
+                    amplitude=1e-4)
+    assert r["frequency_fit_hz"] == pytest.approx(md.frequency_hz, rel=1e-2)
+    assert abs(r["damping_ratio_fit"] - md.damping_ratio) < 1e-3
+
+
+@pytest.mark.slow
+def test_turbine_nw_modes_do_not_depend_on_the_azimuth(small_turbine_nw):
+    """The structured nw map at psi and psi + 40 deg: every mode of the region within 1e-3 of
+    its eigenvalue, same label."""
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability.support import azimuth_check
+
+    with threadpool_limits(limits=1):
+        turned = azimuth_check(small_turbine_nw["lz"], small_turbine_nw["op"].state, 40.0)
+    for md in _region(small_turbine_nw["modes"]):
+        o = min(turned, key=lambda x: abs(x.eigenvalue - md.eigenvalue))
+        assert abs(o.eigenvalue - md.eigenvalue) < 1e-3 * abs(md.eigenvalue), (md.label, o.label)
+        assert o.label == md.label
