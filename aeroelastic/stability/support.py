@@ -67,6 +67,10 @@ TOWER_SHARE = 0.5
 #: a cyclic root this close to 1P is a real root of the blade frame (the aero states' decay seen
 #: at +-Omega in multi-blade coordinates, whatever its tiny structural part), not a vibration
 ONE_P_TOLERANCE_HZ = 2e-3
+#: a root whose structural share of the eigenvector (``Mode.participation``) is below this is an
+#: aero state that does not move the structure at all (its pattern would be rounding noise; nw,
+#: small rotor: 5 roots exactly at 1P with participation ~1e-23, the next smallest 5e-11)
+NO_STRUCTURE = 1e-16
 
 
 # ----------------------------------------------------------------------------- Rxyz nodes
@@ -831,6 +835,10 @@ def modes_from_mbc(ch: TurbineChart, dt, omega, mu, V, f_max=8.0, max_damping_ra
             continue
         v = V[:, i]
         parts = [v[k * m:(k + 1) * m] for k in range(3)]
+        part = float(np.sum([np.sum(np.abs(p[seg["struct"]] / hb[seg["struct"]]) ** 2)
+                             for p in parts]) / np.sum(np.abs(v / h) ** 2))
+        if part < NO_STRUCTURE:
+            continue
         sts = [p[seg["struct"]].reshape(-1, 12) for p in parts]
         dof = [np.r_[s[:, 0], s[:, 1], s[:, 5]] for s in sts]
         sh = whirl_shares(dof[0], dof[1], dof[2], weights)
@@ -857,8 +865,6 @@ def modes_from_mbc(ch: TurbineChart, dt, omega, mu, V, f_max=8.0, max_damping_ra
         lab = pattern_label(shares)
         if tower >= TOWER_SHARE:
             lab = "tower " + lab
-        part = float(np.sum([np.sum(np.abs(p[seg["struct"]] / hb[seg["struct"]]) ** 2)
-                             for p in parts]) / np.sum(np.abs(v / h) ** 2))
         fw = 0.5 * (dof[1] + 1j * dof[2])
         bw = 0.5 * (dof[1] - 1j * dof[2])
         sig = lg.real
