@@ -352,6 +352,20 @@ def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1
                      band_hz=band_hz)
 
 
+#: the blade pattern whose growth gives a mode's zero damping (``mode_pattern`` of
+#: :func:`pattern_label`); a mixed or unknown mode: all blades as they are (None)
+FIT_PATTERN_OF_MODE = {"symmetric": "symmetric", "forward whirling": "cyclic",
+                       "backward whirling": "cyclic"}
+
+
+def fit_pattern(mode_pattern: str | None) -> str | None:
+    """The part of the tip flap (:func:`blade_pattern`) whose log envelope gives the zero
+    damping of a mode of ``mode_pattern``: a whirl grows in the cyclic part, a symmetric mode in
+    the blade mean. Fitting that part alone keeps another pattern's vibration (which may start
+    from a higher level, e.g. blade-identical iteration errors in the blade mean) out of it."""
+    return FIT_PATTERN_OF_MODE.get(mode_pattern)
+
+
 def blade_pattern(y: np.ndarray, pattern: str | None) -> np.ndarray:
     """``y[nt, nb]`` -> its symmetric part (blade mean, every column), its cyclic part (the rest),
     or itself (``pattern`` None)."""
