@@ -20,6 +20,7 @@ import numpy as np
 from numba import njit
 
 from aeroelastic.aero.kinematics import SectionKinematics, SectionLoads
+from aeroelastic.aero.records import record
 from aeroelastic.aero.rotor import RotorAero
 from aeroelastic.config import CaseConfig
 from aeroelastic.inflow import UniformInflow, build_inflow
@@ -89,19 +90,11 @@ class AeroelasticRotor:
         pitch_rate = np.empty(shape[:2])
         _aero_points_kernel(kin.position, kin.frame, kin.velocity, kin.angular_velocity,
                             self._quarter_chord, position, chord, normal, velocity, pitch_rate)
-        return SectionKinematics(
-            position=position,
-            chord=chord,
-            normal=normal,
-            velocity=velocity,
-            wind=self.inflow.wind(t, position),  # mean wind along ground X + turbulence
-            free_wind=lambda points: self.inflow.wind(t, points),
-            rotor_centre=kin.rotor_centre,
-            shaft_axis=kin.shaft_axis,
-            omega=kin.rotor_speed,
-            azimuth=kin.blade_azimuth,
-            pitch_rate=pitch_rate,
-        )
+        inflow = self.inflow
+        return record(SectionKinematics, position, chord, normal, velocity,
+                      inflow.wind(t, position),  # mean wind along ground X + turbulence
+                      kin.rotor_centre, kin.shaft_axis, kin.rotor_speed, kin.blade_azimuth,
+                      pitch_rate, lambda points: inflow.wind(t, points))
 
     # ------------------------------------------------------------------ callbacks
     def _loads(self, t: float, kin: BladeKinematics):
