@@ -256,29 +256,39 @@ def small_turbine_nw():
 @pytest.mark.slow
 def test_turbine_nw_near_wake_columns_and_modes_against_brute_force(small_turbine_nw):
     """Near wake on the turbine: the near-wake columns of every blade from 4 ns coupled steps
-    with an extra old-wake induction on that blade, against one coupled step per state (brute
-    force, 2623 states): the other columns identical, the near-wake ones to the brute force's
-    noise (small decays: :mod:`.linear`); shift-invert on the structured multi-blade map
-    against LAPACK on the brute-force ``Phi``: every mode of 0.1-8 Hz, damping ratio < 0.2."""
+    with an extra old-wake induction on that blade, against columns by central differences of
+    the state itself whose perturbation of the old-wake induction is the extra one (100 steps /
+    decay): within 1e-5 (measured <= 3e-7). The one-sided brute force (one coupled step per
+    state, 2623 states) has the other columns identical, and near-wake columns that are noise
+    where the perturbation of the induction, step x decay, is small (measured: median 7e-6 to
+    5e-4, up to 2e-2 at decay 0.02 and 7e-3 at 0.96 against the central ones: its noise, not a
+    dependence; :mod:`.linear`); shift-invert on the structured multi-blade map against LAPACK on
+    the brute-force ``Phi``: every mode of 0.1-8 Hz, damping ratio < 0.2, within 1e-4."""
     from threadpoolctl import threadpool_limits
 
+    from aeroelastic.stability.linear import central_step_difference
     from aeroelastic.stability.support import turbine_linearisation, turbine_modes
 
     d = small_turbine_nw
-    lin = d["lin"]
+    lin, step = d["lin"], d["step"]
     J = lin.jacobian
     assert lin.eigen_info["covered"]
+    F = J.dense()
+    ch = d["lz"].chart(d["op"].state)
+    h = ch.step_sizes()
+    m = ch.n_blade
     with threadpool_limits(limits=1):
+        for b in range(3):
+            order = np.argsort(J.decay[b])
+            order = order[J.decay[b][order] > 1e-2]
+            for i in order[np.linspace(0, order.size - 1, 4).astype(int)]:
+                j = b * m + int(J.nw_index[i])
+                col = central_step_difference(step, ch, j, 100 * h[j] / J.decay[b][i])
+                assert np.linalg.norm(col - F[:, j]) < 1e-5 * np.linalg.norm(col), (b, J.decay[b][i])
         brute = turbine_linearisation(d["lz"], d["op"].state, near_wake="columns")
         ref, _ = turbine_modes(brute)
-    F, B = J.dense(), brute.jacobian
+    B = brute.jacobian
     assert np.array_equal(F[:, J.rest_index], B[:, J.rest_index])  # the same steps
-    m = lin.chart.n_blade
-    for b in range(3):
-        j = b * m + J.nw_index
-        strong = J.decay[b] > 1e-2
-        err = np.linalg.norm(F[:, j] - B[:, j], axis=0) / np.linalg.norm(B[:, j], axis=0)
-        assert np.median(err[strong]) < 1e-4 and np.max(err[strong]) < 5e-3
     modes = _region(ref)
     assert len(modes) >= 20
     for md in modes:
