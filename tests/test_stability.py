@@ -707,3 +707,31 @@ def test_compiled_chart_matches_the_rotation_helpers_and_inverts():
         np.testing.assert_allclose(got, x, rtol=1e-9, atol=1e-13)
     finally:
         step.close()
+
+
+def test_sigterm_stops_the_analysis_at_the_next_coupled_step(tmp_path, monkeypatch):
+    """A signal landing inside Exudyn's callbacks must not raise there (Exudyn would turn the
+    KeyboardInterrupt into a failed step, and the speed would be skipped): the handler counts,
+    the next coupled step raises, and the CLI's handler is given back."""
+    import os
+    import signal
+
+    from aeroelastic.stability import analysis, linear
+
+    original = linear.CoupledStep.step
+    calls = []
+
+    def step(self, s):
+        calls.append(len(calls))
+        out = original(self, s)
+        if len(calls) == 3:
+            os.kill(os.getpid(), signal.SIGTERM)  # only counted here
+        return out
+
+    monkeypatch.setattr(linear.CoupledStep, "step", step)
+    handler = signal.getsignal(signal.SIGTERM)
+    case = load_case(case_data_dir() / "runaway.toml", SMALL)
+    with pytest.raises(KeyboardInterrupt, match="SIGTERM"):
+        analysis.run_stability_cli(case, [RPM, RPM + 1.0], tmp_path, quiet=True)
+    assert len(calls) == 4  # the next step stopped at its start
+    assert signal.getsignal(signal.SIGTERM) is handler

@@ -76,7 +76,7 @@ class StabilityAnalysis:
     README; ``zeta_cover`` 0.02: every mode up to ``f_max`` whose damping ratio is below it)."""
 
     def __init__(self, case: CaseConfig, f_max: float = 8.0, quiet: bool = False,
-                 method: str = "dense", zeta_cover: float | None = None):
+                 method: str = "dense", zeta_cover: float | None = None, interrupt=None):
         if method not in METHODS:
             raise ValueError(f"stability method must be one of {METHODS}, got {method!r}")
         if getattr(case.structure, "support", "rigid") == "turbine" and method != "dense":
@@ -87,6 +87,7 @@ class StabilityAnalysis:
         self.quiet = quiet
         self.method = method
         self.zeta_cover = zeta_cover  # None: each method's default
+        self.interrupt = interrupt  # an aeroelastic.runaway.Interrupt: stops the next step
         self.step: CoupledStep | None = None
         self.linearizer: Linearizer | None = None
         self.points: list[dict] = []
@@ -111,9 +112,10 @@ class StabilityAnalysis:
 
             self.step = TurbineStep(self.case, rpm, 1.0)
             self.linearizer = TurbineLinearizer(self.step)
-            return
-        self.step = CoupledStep(self.case, rpm, 1.0)
-        self.linearizer = Linearizer(self.step)
+        else:
+            self.step = CoupledStep(self.case, rpm, 1.0)
+            self.linearizer = Linearizer(self.step)
+        self.step.interrupt = self.interrupt
 
     def _cold_operating_point(self, rpm):
         """The operating point of ``rpm`` from the model's centrifugal equilibrium (a cold
@@ -351,8 +353,8 @@ class StabilityAnalysis:
 
 
 def run_stability(case: CaseConfig, rpms, out_dir: Path, f_max: float = 8.0,
-                  quiet: bool = False, method: str = "dense") -> dict:
-    an = StabilityAnalysis(case, f_max=f_max, quiet=quiet, method=method)
+                  quiet: bool = False, method: str = "dense", interrupt=None) -> dict:
+    an = StabilityAnalysis(case, f_max=f_max, quiet=quiet, method=method, interrupt=interrupt)
     try:
         an.run(rpms, out_dir)
     finally:
@@ -476,5 +478,9 @@ def run_stability_cli(case: CaseConfig, rpms, out_dir: Path, f_max: float = 8.0,
     shared machine were 8x slower, measured)."""
     from threadpoolctl import threadpool_limits
 
-    with threadpool_limits(limits=1):
-        return run_stability(case, rpms, out_dir, f_max=f_max, quiet=quiet, method=method)
+    from aeroelastic.runaway import Interrupt
+
+    interrupt = Interrupt()  # SIGINT / SIGTERM: stop at the next coupled step
+    with threadpool_limits(limits=1), interrupt.catching():
+        return run_stability(case, rpms, out_dir, f_max=f_max, quiet=quiet, method=method,
+                             interrupt=interrupt)

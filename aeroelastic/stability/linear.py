@@ -164,6 +164,9 @@ class CoupledStep:
         self.structure.mbs.SetPreNewtonResidualUserFunction(self._turning_loads)
         self.timing = {"structure": 0.0, "aero": 0.0, "coupled": 0.0}
         self.counts = {"structure": 0, "aero": 0, "coupled": 0}
+        #: a :class:`aeroelastic.runaway.Interrupt` whose signal stops the next step (raised
+        #: here, outside Exudyn's callbacks, where a KeyboardInterrupt would be swallowed)
+        self.interrupt = None
 
     # ------------------------------------------------------------------ state access
     def initial_state(self) -> RotorState:
@@ -211,8 +214,13 @@ class CoupledStep:
         return float(q[self.model._hub_index + 3])
 
     # ------------------------------------------------------------------ the coupled step
+    def check_interrupt(self) -> None:
+        if self.interrupt is not None and self.interrupt.pending:
+            raise KeyboardInterrupt(self.interrupt.name)
+
     def start(self, s: RotorState) -> None:
         """Put the coupled rotor at ``s`` (exact restart; the loads as the Newton predictor's)."""
+        self.check_interrupt()
         rot = self.rotor
         rot.aero._fw_cache = None
         self.model.set_node_loads(s.force, s.moment)
@@ -241,6 +249,7 @@ class CoupledStep:
     def structure_step(self, s: RotorState, end_force, end_moment) -> RotorState:
         """Structure-only step from ``s`` under end loads given at the start azimuth (turned
         with the rotor during the iteration); the result turned back."""
+        self.check_interrupt()
         tic = time.perf_counter()
         st = self.structure
         self._start(self._ssim, st, s)
@@ -256,6 +265,7 @@ class CoupledStep:
     def aero_loads(self, aero, q, qt):
         """Aero model stepped from ``aero`` with the kinematics of ``(q, qt)``: node loads
         ``(force, moment)`` (Exudyn frame) and the new aero state."""
+        self.check_interrupt()
         tic = time.perf_counter()
         rot = self.rotor
         m = self.model
