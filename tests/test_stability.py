@@ -128,8 +128,11 @@ def test_zero_crossing_interpolation_and_none():
     # damping 2 % -> -1 % between 15 and 16 rpm: linear zero at 15 + 2/3
     assert zero_crossings(rpm, np.array([0.03, 0.02, -0.01, -0.02])) == pytest.approx([15 + 2 / 3])
     assert zero_crossings(rpm, np.array([0.03, 0.02, 0.01, 0.005])) == []
-    # a mode that becomes stable again is not a critical speed
+    # a mode that becomes stable again is not a critical speed, but its restabilising speed
     assert zero_crossings(rpm, np.array([-0.01, 0.02, 0.01, 0.005])) == []
+    hump = np.array([0.01, -0.01, -0.03, 0.01])
+    assert zero_crossings(rpm, hump) == pytest.approx([14.5])
+    assert zero_crossings(rpm, hump, restabilising=True) == pytest.approx([16.75])
 
 
 def test_operating_point_is_a_torque_balance(small):

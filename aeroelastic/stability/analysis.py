@@ -50,11 +50,14 @@ def parse_rpm_range(text: str) -> np.ndarray:
     return vals
 
 
-def zero_crossings(rpm: np.ndarray, damping: np.ndarray) -> list[float]:
-    """Speeds where the damping ratio goes from positive to negative (linear interpolation)."""
+def zero_crossings(rpm: np.ndarray, damping: np.ndarray, restabilising: bool = False
+                   ) -> list[float]:
+    """Speeds where the damping ratio goes from positive to negative (linear interpolation);
+    ``restabilising``: from negative to positive (a mode that becomes stable again)."""
+    d = -np.asarray(damping, float) if restabilising else np.asarray(damping, float)
     out = []
     for i in range(len(rpm) - 1):
-        d0, d1 = damping[i], damping[i + 1]
+        d0, d1 = d[i], d[i + 1]
         if np.isfinite(d0) and np.isfinite(d1) and d0 > 0 >= d1:
             out.append(float(rpm[i] + (rpm[i + 1] - rpm[i]) * d0 / (d0 - d1)))
     return out
@@ -259,6 +262,7 @@ class StabilityAnalysis:
             entry = {"mode": fid, "label": max(set(labels), key=labels.count),
                      "rpm_range": [float(rpm.min()), float(rpm.max())],
                      "zero_crossings_rpm": zc,
+                     "restabilising_rpm": zero_crossings(rpm, zeta, restabilising=True),
                      "min_damping_ratio": float(zeta.min()),
                      # negative damping at the lowest speed: its crossing lies below the range
                      "unstable_at_range_start": bool(zeta[0] < 0.0),
