@@ -39,7 +39,11 @@ chart equals building the chart at ``psi + Omega dt`` from the reference turned 
 axis (blade states are equivariant), hence ``M(psi + Omega dt)`` on the left.
 
 Jacobian: finite differences of whole coupled steps, every column (3 blades, collective); the
-blade blocks are not circulant any more. Operating point: the blade-symmetric steady state (the
+blade blocks are not circulant any more. Near-wake states (``nw``): their columns, blade by
+blade, from ``4 ns`` coupled steps with an extra old-wake induction on that blade
+(:class:`TurbineNearWakeJacobian`, the argument of :mod:`.linear`), and the eigenvalues of the
+region by shift-invert on the structured multi-blade map (:class:`MultiBladeNearWakeBlock`,
+:mod:`.shift_invert`) without the dense matrix. Operating point: the blade-symmetric steady state (the
 tower deflected under the constant thrust of the symmetric rotor) by the Newton-Krylov of
 :mod:`.operating_point` on (blade mean, collective), the support states in the collective block;
 its preconditioner is the symmetric block by whole coupled steps (all blades perturbed alike).
@@ -496,9 +500,10 @@ class TurbineLinearisation:
     blocks: None = None
     eigen_info: dict | None = None
 
-    def mbc(self, psi: float | None = None) -> np.ndarray:
+    def mbc(self, psi: float | None = None):
         """``Phi = M(psi + Omega dt) J M(psi)^-1`` (multi-blade coordinates ``[a_0 | a_c | a_s
-        | collective]``); ``psi`` defaults to the chart's."""
+        | collective]``): an array, or for a :class:`TurbineNearWakeJacobian` the structured
+        :class:`MultiBladeNearWakeBlock`; ``psi`` defaults to the chart's."""
         ch = self.chart
         psi = ch.psi if psi is None else psi
         psi_out = psi + self.rotor_speed * self.dt
