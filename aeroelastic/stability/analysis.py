@@ -193,8 +193,9 @@ class StabilityAnalysis:
                         "coupled_steps": lin.counts["coupled_steps"], "states": lin.chart.size,
                         "linearisation_s": lin.wall_time}
                 if lin.eigen_info is not None:  # nw: near-wake columns by induction
-                    info.update(method="near-wake columns by extra old-wake induction, "
-                                "shift-invert, multi-blade coordinates", **lin.eigen_info)
+                    info.update(lin.eigen_info)
+                    info["method"] = ("near-wake columns by extra old-wake induction, "
+                                      "shift-invert, multi-blade coordinates")
                 del lin
             elif self.method == "dense":
                 lin = coupled_blocks(self.linearizer, op.state)
