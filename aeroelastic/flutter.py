@@ -303,7 +303,8 @@ def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1
     ``startup`` (the minimum of its 5.5 s running median: the noise floor, or the turn from a
     decaying transient to the growth), and never below ``lo``; with ``end_time`` (the onset:
     after it the rotor slows and the motion is not linear) no window from there on. None if that
-    range holds fewer than ``min_windows`` windows or less than 3 e-foldings of growth. The
+    range holds fewer than ``min_windows`` windows or less than 3 e-foldings of growth, or if
+    ``Omega_0`` lies outside the rotor speeds of the run after ``startup``. The
     windows bias the result by ~0.2 % (an exponential's rms over 0.5 s; measured on a synthetic
     case).
 
@@ -344,6 +345,9 @@ def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1
     k = float(coef[1])
     if not k > 0:
         return None
+    om_c = np.interp(tc[after], t, om)
+    if not om_c.min() <= -coef[2] / k <= om_c.max():
+        return None  # outside the speeds the run passed through: an extrapolation, not measured
     res = y - A @ coef
     r2 = 1.0 - float(np.sum(res ** 2) / max(np.sum((y - y.mean()) ** 2), 1e-300))
     return GrowthFit(zero_damping_speed=float(-coef[2] / k), slope=k, n_windows=int(idx.size),
@@ -352,18 +356,23 @@ def zero_damping_speed(time, rotor_speed, signals, startup: float, lo: float = 1
                      band_hz=band_hz)
 
 
-#: the blade pattern whose growth gives a mode's zero damping (``mode_pattern`` of
-#: :func:`pattern_label`); a mixed or unknown mode: all blades as they are (None)
-FIT_PATTERN_OF_MODE = {"symmetric": "symmetric", "forward whirling": "cyclic",
-                       "backward whirling": "cyclic"}
+#: r^2 of the log-envelope fit above which a pattern's growth counts as a clean exponential
+CLEAN_GROWTH_R2 = 0.99
 
 
-def fit_pattern(mode_pattern: str | None) -> str | None:
-    """The part of the tip flap (:func:`blade_pattern`) whose log envelope gives the zero
-    damping of a mode of ``mode_pattern``: a whirl grows in the cyclic part, a symmetric mode in
-    the blade mean. Fitting that part alone keeps another pattern's vibration (which may start
-    from a higher level, e.g. blade-identical iteration errors in the blade mean) out of it."""
-    return FIT_PATTERN_OF_MODE.get(mode_pattern)
+def lowest_clean_fit(fits: dict) -> tuple[str | None, GrowthFit | None]:
+    """Of the blade patterns' fits (``{"symmetric": fit, "cyclic": fit}``,
+    :func:`zero_damping_speed`), the one with the lowest zero-damping speed among those with a
+    clean exponential growth (``r_squared >= CLEAN_GROWTH_R2``): the runaway's analogue of the
+    stability analysis' lowest crossing over all modes. Not the extracted mode's pattern: that is
+    taken 0.1 m into the nonlinear growth, where another pattern may have overtaken the one that
+    went unstable first. ``(None, None)`` if no pattern grew cleanly."""
+    clean = [(g.zero_damping_speed, p) for p, g in fits.items()
+             if g is not None and g.r_squared >= CLEAN_GROWTH_R2]
+    if not clean:
+        return None, None
+    _, pattern = min(clean)
+    return pattern, fits[pattern]
 
 
 def blade_pattern(y: np.ndarray, pattern: str | None) -> np.ndarray:

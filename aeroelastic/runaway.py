@@ -38,7 +38,7 @@ from aeroelastic import __version__
 from aeroelastic.config import CaseConfig, to_table
 from aeroelastic.coupling import AeroelasticRotor
 from aeroelastic.flutter import (OnsetDetector, SustainedDropDetector, classify_mode, fit_cosine,
-                                 fit_fixed_frequency, fit_pattern, pattern_label,
+                                 fit_fixed_frequency, lowest_clean_fit, pattern_label,
                                  zero_damping_speed)
 from aeroelastic.progress import Progress
 from aeroelastic.results import StreamWriter, checkpoint_attrs, load_checkpoint, save_checkpoint
@@ -486,8 +486,7 @@ class RunawayRun:
         crit = rs.onset_speed
         mode = self.mode or {}
         fits = {p: self.growth_fit(p) for p in ("symmetric", "cyclic")}
-        pattern = fit_pattern(mode.get("mode_pattern"))
-        growth = fits[pattern] if pattern else self.growth_fit()
+        pattern, growth = lowest_clean_fit(fits)
         by_pattern = {p: _fit_record(g) for p, g in fits.items()}
         return {
             # the linear answer: where the growth rate of the vibration crosses zero
@@ -499,13 +498,13 @@ class RunawayRun:
                             "amplitude_m": list(growth.amplitude_range),
                             "r_squared": growth.r_squared,
                             "band_hz": list(growth.band_hz) if growth.band_hz else None,
-                            "pattern": pattern or "all blades",
+                            "pattern": pattern,
                             "rule": "ln A = c + k (int Omega dt - Omega_0 t) over 0.5 s windows "
-                                    "of the tip flap vibration (band-passed around the mode's "
-                                    "frequency; the extracted mode's blade pattern: cyclic part "
-                                    "for a whirl, blade mean for a symmetric mode, all blades "
-                                    "otherwise), from 300x its noise floor after the start-up "
-                                    "window up to 1e-3 m or the onset"}
+                                    "of the blade mean (symmetric) and of the rest (cyclic) of "
+                                    "the tip flap vibration, band-passed around the mode's "
+                                    "frequency, from 300x its noise floor after the start-up "
+                                    "window up to 1e-3 m or the onset; the lower Omega_0 of the "
+                                    "patterns whose fit has r^2 >= 0.99"}
                            if growth else None),
             # the same fit of the blade-mean (symmetric) and the rest (cyclic, the whirls) of the
             # tip flap: each pattern's own zero damping when it grows before the onset

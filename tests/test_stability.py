@@ -535,7 +535,9 @@ def test_zero_damping_speed_of_each_blade_pattern():
     iteration noise, all blades alike) outgrows a cyclic one (three-phase, from 1e-15 m) at a
     nearby frequency, and the onset (0.1 m) comes before the cyclic reaches 1e-3 m: split into
     the blade mean and the rest and cut at the onset, each pattern gives its own Omega_0."""
-    from aeroelastic.flutter import blade_pattern, fit_pattern, zero_damping_speed
+    from dataclasses import replace
+
+    from aeroelastic.flutter import blade_pattern, lowest_clean_fit, zero_damping_speed
 
     dt = 0.01
     t = np.arange(0.0, 150.0, dt)
@@ -559,12 +561,19 @@ def test_zero_damping_speed_of_each_blade_pattern():
     assert fits["symmetric"].zero_damping_speed == pytest.approx(1.92, rel=5e-3)
     assert fits["cyclic"].zero_damping_speed == pytest.approx(1.88, rel=5e-3)
     assert fits["cyclic"].amplitude_range[1] < 1e-3  # ended by the onset, not by 1e-3 m
-    # the runaway's headline fit is its mode's pattern: a whirl's in the cyclic part; fitted on
-    # all blades, the symmetric vibration from 1e-9 m spoils the whirl's zero damping
-    assert (fit_pattern("forward whirling"), fit_pattern("backward whirling"),
-            fit_pattern("symmetric"), fit_pattern("mixed")) == ("cyclic", "cyclic", "symmetric", None)
+    # the runaway's headline: the lowest clean pattern fit, the whirl here, although the
+    # symmetric mode reaches the onset first; fitted on all blades, the symmetric vibration
+    # from 1e-9 m hides the whirl
+    assert lowest_clean_fit(fits) == ("cyclic", fits["cyclic"])
+    noisy = replace(fits["cyclic"], r_squared=0.95)
+    assert lowest_clean_fit({"symmetric": fits["symmetric"], "cyclic": noisy})[0] == "symmetric"
+    assert lowest_clean_fit({"symmetric": None, "cyclic": noisy}) == (None, None)
     whole = zero_damping_speed(t, omega, flap, startup=10.0, mode_frequency=3.5, end_time=onset)
     assert whole.zero_damping_speed == pytest.approx(1.92, rel=5e-3)  # the symmetric mode's
+    # growing from the start, its zero damping below every speed of the run: not measured
+    early = np.minimum(1e-12 * np.exp(np.cumsum(0.3 * (omega - 1.0)) * dt), 1e-2)
+    assert zero_damping_speed(t, omega, early[:, None] * np.cos(2 * np.pi * 3.3 * t[:, None]),
+                              startup=10.0) is None
     with pytest.raises(ValueError, match="pattern"):
         blade_pattern(flap, "whirl")
 
