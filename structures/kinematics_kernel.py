@@ -17,6 +17,30 @@ from numba import njit
 
 
 @njit(cache=True, nogil=True, inline="always")
+def rotvec_matrix_into(r0, r1, r2, E):
+    """Rodrigues: ``E = I + k1 S + k2 S S`` of the rotation vector ``r``, ``S = skew(r)``."""
+    t = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
+    if t < 1e-8:
+        k1 = 1.0 - t ** 2 / 6.0
+        k2 = 0.5 - t ** 2 / 24.0
+    else:
+        k1 = math.sin(t) / t
+        k2 = (1.0 - math.cos(t)) / t ** 2
+    S00, S01, S02 = 0.0, -r2, r1
+    S10, S11, S12 = r2, 0.0, -r0
+    S20, S21, S22 = -r1, r0, 0.0
+    E[0, 0] = 1.0 + k1 * S00 + k2 * (S00 * S00 + S01 * S10 + S02 * S20)
+    E[0, 1] = k1 * S01 + k2 * (S00 * S01 + S01 * S11 + S02 * S21)
+    E[0, 2] = k1 * S02 + k2 * (S00 * S02 + S01 * S12 + S02 * S22)
+    E[1, 0] = k1 * S10 + k2 * (S10 * S00 + S11 * S10 + S12 * S20)
+    E[1, 1] = 1.0 + k1 * S11 + k2 * (S10 * S01 + S11 * S11 + S12 * S21)
+    E[1, 2] = k1 * S12 + k2 * (S10 * S02 + S11 * S12 + S12 * S22)
+    E[2, 0] = k1 * S20 + k2 * (S20 * S00 + S21 * S10 + S22 * S20)
+    E[2, 1] = k1 * S21 + k2 * (S20 * S01 + S21 * S11 + S22 * S21)
+    E[2, 2] = 1.0 + k1 * S22 + k2 * (S20 * S02 + S21 * S12 + S22 * S22)
+
+
+@njit(cache=True, nogil=True, inline="always")
 def rxyz_matrix_into(a, b, c, R):
     """``R = Rx(a) Ry(b) Rz(c)`` written into ``R`` (Exudyn's Rxyz node rotation)."""
     ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), math.sin(c)
@@ -85,36 +109,7 @@ def interpolate_sections(q, qt, idx, ref_pos, ref_ang, ref_rot_T, element, xi, c
             r0 = 0.5 * (rel[2, 1] - rel[1, 2]) * fac * x1
             r1 = 0.5 * (rel[0, 2] - rel[2, 0]) * fac * x1
             r2 = 0.5 * (rel[1, 0] - rel[0, 1]) * fac * x1
-            # Rodrigues
-            t = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-            if t < 1e-8:
-                k1 = 1.0 - t ** 2 / 6.0
-                k2 = 0.5 - t ** 2 / 24.0
-            else:
-                k1 = math.sin(t) / t
-                k2 = (1.0 - math.cos(t)) / t ** 2
-            # S = skew(r); E = I + k1 S + k2 S S
-            S00, S01, S02 = 0.0, -r2, r1
-            S10, S11, S12 = r2, 0.0, -r0
-            S20, S21, S22 = -r1, r0, 0.0
-            SS00 = S00 * S00 + S01 * S10 + S02 * S20
-            SS01 = S00 * S01 + S01 * S11 + S02 * S21
-            SS02 = S00 * S02 + S01 * S12 + S02 * S22
-            SS10 = S10 * S00 + S11 * S10 + S12 * S20
-            SS11 = S10 * S01 + S11 * S11 + S12 * S21
-            SS12 = S10 * S02 + S11 * S12 + S12 * S22
-            SS20 = S20 * S00 + S21 * S10 + S22 * S20
-            SS21 = S20 * S01 + S21 * S11 + S22 * S21
-            SS22 = S20 * S02 + S21 * S12 + S22 * S22
-            E[0, 0] = 1.0 + k1 * S00 + k2 * SS00
-            E[0, 1] = k1 * S01 + k2 * SS01
-            E[0, 2] = k1 * S02 + k2 * SS02
-            E[1, 0] = k1 * S10 + k2 * SS10
-            E[1, 1] = 1.0 + k1 * S11 + k2 * SS11
-            E[1, 2] = k1 * S12 + k2 * SS12
-            E[2, 0] = k1 * S20 + k2 * SS20
-            E[2, 1] = k1 * S21 + k2 * SS21
-            E[2, 2] = 1.0 + k1 * S22 + k2 * SS22
+            rotvec_matrix_into(r0, r1, r2, E)  # Rodrigues
             for i in range(3):  # Dm = D0 E
                 for j in range(3):
                     Dm[i, j] = D[e, i, 0] * E[0, j] + D[e, i, 1] * E[1, j] + D[e, i, 2] * E[2, j]
@@ -201,19 +196,13 @@ def lump_loads(force, moment, has_moment, width, offset, position, frame, axis_p
                 m1 += moment[k, s, 1] * wd
                 m2 += moment[k, s, 2] * wd
             e = element[s]
-            n0, n1 = 1.0 - xi[s], xi[s]
-            fg[e, 0] += n0 * f0
-            fg[e, 1] += n0 * f1
-            fg[e, 2] += n0 * f2
-            fg[e + 1, 0] += n1 * f0
-            fg[e + 1, 1] += n1 * f1
-            fg[e + 1, 2] += n1 * f2
-            mg[e, 0] += n0 * m0
-            mg[e, 1] += n0 * m1
-            mg[e, 2] += n0 * m2
-            mg[e + 1, 0] += n1 * m0
-            mg[e + 1, 1] += n1 * m1
-            mg[e + 1, 2] += n1 * m2
+            for node, w in ((e, 1.0 - xi[s]), (e + 1, xi[s])):  # the element's two nodes
+                fg[node, 0] += w * f0
+                fg[node, 1] += w * f1
+                fg[node, 2] += w * f2
+                mg[node, 0] += w * m0
+                mg[node, 1] += w * m1
+                mg[node, 2] += w * m2
         for n in range(nn):
             for j in range(3):
                 node_force[k, n, j] = fg[n, 0] * R[0, j] + fg[n, 1] * R[1, j] + fg[n, 2] * R[2, j]

@@ -9,6 +9,7 @@ import math
 import numpy as np
 from numba import njit
 
+from structures.kinematics_kernel import rotvec_matrix_into as _rotvec
 from structures.kinematics_kernel import rxyz_matrix_into as _rxyz
 
 
@@ -76,25 +77,7 @@ def chart_structure_inverse(st, idx, ref_pos, ref_ang, p_ref, R_ref, v_ref, w_re
                     G[m, i] = frames[k, i, 0] * st[k, n, 3 * m] + frames[k, i, 1] * st[k, n, 3 * m + 1] \
                         + frames[k, i, 2] * st[k, n, 3 * m + 2]
             r0, r1, r2 = G[1, 0], G[1, 1], G[1, 2]
-            t = math.sqrt(r0 * r0 + r1 * r1 + r2 * r2)
-            if t < 1e-8:
-                k1 = 1.0 - t ** 2 / 6.0
-                k2 = 0.5 - t ** 2 / 24.0
-            else:
-                k1 = math.sin(t) / t
-                k2 = (1.0 - math.cos(t)) / t ** 2
-            S00, S01, S02 = 0.0, -r2, r1
-            S10, S11, S12 = r2, 0.0, -r0
-            S20, S21, S22 = -r1, r0, 0.0
-            E[0, 0] = 1.0 + k1 * S00 + k2 * (S00 * S00 + S01 * S10 + S02 * S20)
-            E[0, 1] = k1 * S01 + k2 * (S00 * S01 + S01 * S11 + S02 * S21)
-            E[0, 2] = k1 * S02 + k2 * (S00 * S02 + S01 * S12 + S02 * S22)
-            E[1, 0] = k1 * S10 + k2 * (S10 * S00 + S11 * S10 + S12 * S20)
-            E[1, 1] = 1.0 + k1 * S11 + k2 * (S10 * S01 + S11 * S11 + S12 * S21)
-            E[1, 2] = k1 * S12 + k2 * (S10 * S02 + S11 * S12 + S12 * S22)
-            E[2, 0] = k1 * S20 + k2 * (S20 * S00 + S21 * S10 + S22 * S20)
-            E[2, 1] = k1 * S21 + k2 * (S20 * S01 + S21 * S11 + S22 * S21)
-            E[2, 2] = 1.0 + k1 * S22 + k2 * (S20 * S02 + S21 * S12 + S22 * S22)
+            _rotvec(r0, r1, r2, E)
             for i in range(3):  # R = E R_ref
                 for j in range(3):
                     R[i, j] = E[i, 0] * R_ref[k, n, 0, j] + E[i, 1] * R_ref[k, n, 1, j] \
