@@ -74,6 +74,20 @@ class OperatingPointError(RuntimeError):
         self.state, self.wind = state, wind
 
 
+def newton_converged(rpm, norm, tolerance, it, max_iterations, state, wind) -> bool:
+    """Whether the torque-balance Newton iterate of ``rpm`` has converged; raises
+    :class:`OperatingPointError` where it must stop (blown up, out of iterations)."""
+    if not np.isfinite(norm):
+        raise OperatingPointError(f"operating point at {rpm:.2f} rpm: the step blew up")
+    if norm < tolerance:
+        return True
+    if it == max_iterations:
+        raise OperatingPointError(
+            f"operating point at {rpm:.2f} rpm: no torque balance after {max_iterations} "
+            f"Newton iterations (residual {norm:.3g}, wind {wind:.3f} m/s)", state, wind)
+    return False
+
+
 #: residual (in finite-difference steps) at which a Newton step that lowers it no more is the
 #: noise of the converged coupled step (near wake: ~0.2), not a failure
 NOISE_RESIDUAL = 1.0
@@ -291,14 +305,8 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
                   f"d omega {r[ch.n_blade]:.3g} rad/s, blade asymmetry {asym:.2g}; largest: "
                   + _groups_text(residual_groups(ch, r, _sym_project(ch, ch.step_sizes())[0])),
                   flush=True)
-        if not np.isfinite(norm):
-            raise OperatingPointError(f"operating point at {rpm:.2f} rpm: the step blew up")
-        if norm < tolerance:
+        if newton_converged(rpm, norm, tolerance, it, max_iterations, state, wind):
             break
-        if it == max_iterations:
-            raise OperatingPointError(
-                f"operating point at {rpm:.2f} rpm: no torque balance after {max_iterations} "
-                f"Newton iterations (residual {norm:.3g}, wind {wind:.3f} m/s)", state, wind)
         unknown = ch.n_blade  # the rotor-speed slot: the wind in it for hold = "rpm"
         scale, _ = _sym_project(ch, ch.step_sizes())
         dv = 1e-4 * wind

@@ -980,8 +980,8 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
     with this block as preconditioner did not lower the residual from the cold start here.)"""
     from aeroelastic.stability.operating_point import (NOISE_RESIDUAL, OperatingPoint,
                                                        OperatingPointError, _kinematics,
-                                                       _sym_expand, _sym_project, presettle,
-                                                       relax)
+                                                       _sym_expand, _sym_project,
+                                                       newton_converged, presettle, relax)
 
     tic = time.perf_counter()
     lz = linearizer
@@ -1020,14 +1020,8 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
         if not quiet:
             print(f"  op {rpm:.2f} rpm it {it}: V = {wind:.5f} m/s, residual {norm:.3g}, "
                   f"blade asymmetry {asym:.2g}", flush=True)
-        if not np.isfinite(norm):
-            raise OperatingPointError(f"operating point at {rpm:.2f} rpm: the step blew up")
-        if norm < tolerance:
+        if newton_converged(rpm, norm, tolerance, it, max_iterations, state, wind):
             break
-        if it == max_iterations:
-            raise OperatingPointError(
-                f"operating point at {rpm:.2f} rpm: no torque balance after {max_iterations} "
-                f"iterations (residual {norm:.3g}, wind {wind:.3f} m/s)")
         unknown = ch.n_blade  # the rotor-speed slot: the wind in it
         if A is None:
             if sj is None or it > 0:
