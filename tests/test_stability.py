@@ -211,6 +211,27 @@ def test_modes_are_whirl_or_symmetric_pairs(small):
         assert md.shares["forward"] > 0.99 and match.shares["backward"] > 0.99
 
 
+def test_state_content_tells_the_inflow_root_from_the_blade_modes(small):
+    """``Mode.content``: the shares of an eigenvector per state group add up to 1; the edgewise
+    whirls (lightly damped structure) live in the structural states, the slowest symmetric
+    root (~0.1 Hz, labelled "S flap" by its tiny blade motion) in the dynamic inflow's fast
+    filter (eq. 2.13) with almost no structure."""
+    modes = small["modes"]
+    for md in modes:
+        assert sum(md.content.values()) == pytest.approx(1.0, abs=1e-12)
+    edge = [md for md in modes if md.label in ("BW edge", "FW edge")]
+    assert edge
+    for md in edge:
+        assert md.content["structure"] + md.content["accelerations"] > 0.5
+    slow = min((md for md in modes if md.pattern == 0), key=lambda md: md.frequency_hz)
+    assert slow.frequency_hz < 0.2
+    assert slow.content["structure"] < 0.02
+    fast = slow.content["far_wake.u_fast"]
+    assert fast > 0.05
+    assert all(md.content.get("far_wake.u_fast", 0.0) < 0.1 * fast
+               for md in modes if md is not slow)
+
+
 @pytest.mark.slow
 def test_time_simulation_from_the_least_damped_eigenvector(small):
     """Issue 10 item 3: frequency within 1 %, damping ratio within 0.1 percentage points."""

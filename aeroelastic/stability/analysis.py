@@ -352,6 +352,11 @@ class StabilityAnalysis:
                     # structural motion per mode in multi-blade coordinates: [mode, (collective,
                     # forward, backward), (flap, edge, torsion) x nodes], mass/inertia weighted
                     gp.create_dataset("mbc_motion", data=np.stack([md.mbc for md in modes]))
+                    groups = sorted({g for md in modes for g in (md.content or {})})
+                    if groups:  # which states each root lives in (modes.state_content)
+                        ds = gp.create_dataset("state_content", data=np.array(
+                            [[(md.content or {}).get(g, 0.0) for g in groups] for md in modes]))
+                        ds.attrs["groups"] = groups
                     for k in modes[0].shares:
                         gp.create_dataset(f"{k}_share", data=np.array([md.shares[k] for md in modes]))
         return summary

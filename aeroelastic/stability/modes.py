@@ -50,6 +50,7 @@ class Mode:
     vector: np.ndarray  # blade-0 state (complex, the pattern gives the other blades)
     mbc: np.ndarray  # structural motion in multi-blade coordinates [3 (0, FW, BW), n_dof]
     family: int = -1
+    content: dict | None = None  # state group -> share of the eigenvector (state_content)
 
 
 def _blocks(lin):
@@ -177,8 +178,33 @@ def modes_from_eigenpairs(ch, dt: float, omega: float, pattern: int, mu: np.ndar
             log_decrement_pct=float(-2 * math.pi * sig / lg.imag * 100.0),
             eigenvalue=complex(lg), pattern=pattern, shares=shares, participation=part,
             label=label(shares), vector=v,
-            mbc=np.stack([a0, fw, bw]) * np.sqrt(np.r_[weights])[None]))
+            mbc=np.stack([a0, fw, bw]) * np.sqrt(np.r_[weights])[None],
+            content=state_content(ch, v, h)))
     return modes, eig_all
+
+
+def state_content(ch, v: np.ndarray, h: np.ndarray) -> dict:
+    """Where an eigenvector lives: the share of ``sum |v / h|^2`` (every state in units of its
+    finite-difference step, :meth:`StateChart.step_sizes`) per state group of blade 0's block
+    (``structure``, ``accelerations``, each aero field by its path) and, when ``v`` carries the
+    collective block, per collective group (``rotor`` = hub and generator, each collective aero
+    field). A relative measure: it tells a blade mode from a root of the aero states or of the
+    free rotor speed, not an energy."""
+    w = np.abs(v / h[:v.size]) ** 2
+    total = float(w.sum()) or 1.0
+    seg, m = ch.segments(), ch.n_blade
+    out = {"structure": w[seg["struct"]].sum(), "accelerations": w[seg["accel"]].sum()}
+    a0 = seg["aero"].start
+    for path, sl in ch.codec.blade_slices().items():
+        out[path] = w[a0 + sl.start:a0 + sl.stop].sum()
+    if v.size > m:
+        c = w[m:]
+        out["rotor"] = c[seg["struct_c"]].sum()
+        i = ch.n_struct_collective
+        for (path, _), n in zip(ch.codec.collective_fields, ch.codec.collective_sizes):
+            out[path] = c[i:i + n].sum()
+            i += n
+    return {k: float(x) / total for k, x in out.items()}
 
 
 def label(shares: dict) -> str:
