@@ -546,15 +546,16 @@ class RunawayRun:
 def find_start_point(case: CaseConfig, hold: str = "wind"):
     """The torque balance of ``wind.start_speed`` (``hold = "wind"``, ``initial_rpm`` the first
     guess) or of ``initial_rpm`` (``hold = "rpm"``, the wind found): the stability analysis'
-    operating point, flexible blades deflected and every aero state settled."""
-    from aeroelastic.stability.linear import CoupledStep, Linearizer
-    from aeroelastic.stability.operating_point import find_operating_point
+    operating point of the case's ``structure.support`` (on the whole turbine the tower
+    deflected too; :func:`aeroelastic.stability.operating_point.operating_point_solver`),
+    flexible blades deflected and every aero state settled."""
+    from aeroelastic.stability.operating_point import operating_point_solver
 
-    step = CoupledStep(case, case.simulation.initial_rpm, case.wind.start_speed)
+    step, linearizer, find = operating_point_solver(case, case.simulation.initial_rpm,
+                                                    case.wind.start_speed)
     try:
-        op, _ = find_operating_point(step, case.simulation.initial_rpm,
-                                     wind0=case.wind.start_speed, hold=hold,
-                                     linearizer=Linearizer(step))
+        op, _ = find(step, case.simulation.initial_rpm, wind0=case.wind.start_speed, hold=hold,
+                     linearizer=linearizer)
     finally:
         step.close()
     return op

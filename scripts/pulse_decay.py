@@ -13,6 +13,14 @@ damping ratio and the logarithmic decrement, to compare with the stability analy
 that mode at the same rotor speed (``aeroelastic stability``). With ``--at-rpm R`` the run
 starts settled at the stability analysis' operating point of R rpm (the wind of its torque
 balance, held), so the rotor speed stays put during the fit instead of still accelerating.
+
+``--frame ground`` (the whole turbine, ``--set structure.support=turbine``): the fit is of the
+cosine multi-blade coordinate ``a_c`` of the tip flap (:func:`structures.multiblade.
+coleman_transform` at the blades' azimuths), band-passed around ``--mode-frequency`` taken as
+the ground-frame frequency. On the turbine a whirl pair has two blade-frame eigenvalues of
+nearly the same blade-frame frequency (BW 2.80 + 0.33 Hz, FW 3.47 - 0.33 Hz at 20 rpm), whose
+beat spoils a blade-frame fit; in the ground frame they lie 0.67 Hz apart and the band-pass
+keeps one (the stability analysis' ground-frame eigenvalue, ``lambda`` without a frame shift).
 """
 import argparse
 import json
@@ -25,6 +33,7 @@ from scipy.signal import butter, sosfiltfilt
 from aeroelastic.config import load_case
 from aeroelastic.coupling import AeroelasticRotor
 from aeroelastic.runaway import find_start_point, start_at_operating_point
+from structures.multiblade import coleman_transform
 
 
 def damped_fit(t, y, f0):
@@ -56,6 +65,9 @@ def main():
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--at-rpm", type=float, help="start settled at the stability analysis' "
                     "operating point of this rotor speed (its wind held)")
+    ap.add_argument("--frame", default="blade", choices=["blade", "ground"],
+                    help="blade: the --pattern signal of the blade tips; ground: the cosine "
+                    "multi-blade coordinate, --mode-frequency in the ground frame")
     ap.add_argument("--json")
     ap.add_argument("--npz", help="also save t, the band-passed pattern signal and the rotor speed")
     a = ap.parse_args()
@@ -76,7 +88,7 @@ def main():
     rotor = AeroelasticRotor(case)
     if a.at_rpm:
         op = start_at_operating_point(rotor, case, point)
-    t, tips, omega = [], [], []
+    t, tips, omega, cosine = [], [], [], []
     try:
         while rotor.time < end - 0.5 * rotor.dt:
             kin = rotor.step()
@@ -84,14 +96,18 @@ def main():
                 t.append(rotor.time)
                 tips.append(rotor.deflections(kin).flap[:, -1])
                 omega.append(kin.rotor_speed)
+                cosine.append(coleman_transform(tips[-1], np.asarray(kin.blade_azimuth))[1])
     finally:
         rotor.close()
     t, tips = np.array(t), np.array(tips)
     fs = 1.0 / rotor.dt
     sos = butter(4, [(1 - a.band) * a.mode_frequency, (1 + a.band) * a.mode_frequency], btype="band", fs=fs, output="sos")
-    band = sosfiltfilt(sos, tips, axis=0)
-    mean = band.mean(axis=1)
-    y = mean if a.pattern == "collective" else band[:, 0] - mean
+    if a.frame == "ground":
+        y = sosfiltfilt(sos, np.array(cosine))
+    else:
+        band = sosfiltfilt(sos, tips, axis=0)
+        mean = band.mean(axis=1)
+        y = mean if a.pattern == "collective" else band[:, 0] - mean
     t0 = a.start + a.duration + a.delay
     sel = (t >= t0) & (t <= t0 + a.window)
     fit = damped_fit(t[sel], y[sel], a.mode_frequency)
@@ -103,7 +119,10 @@ def main():
     fit["rotor_speed_rpm"] = float(np.mean(omega) * 30 / np.pi)
     fit["wind_speed_m_s"] = float(case.wind.speed(t0))
     fit["start_operating_point"] = op
-    fit.update(pattern=a.pattern, aero_model=case.aero.model, window_s=[t0, t0 + a.window])
+    fit["rotor_speed_range_rpm"] = [float(np.min(omega) * 30 / np.pi),
+                                    float(np.max(omega) * 30 / np.pi)]
+    fit.update(pattern=a.pattern, frame=a.frame, support=case.structure.support,
+               aero_model=case.aero.model, window_s=[t0, t0 + a.window])
     print(json.dumps(fit, indent=1))
     if a.json:
         with open(a.json, "w") as fh:

@@ -325,3 +325,108 @@ def test_turbine_nw_modes_do_not_depend_on_the_azimuth(small_turbine_nw):
         o = min(turned, key=lambda x: abs(x.eigenvalue - md.eigenvalue))
         assert abs(o.eigenvalue - md.eigenvalue) < 1e-3 * abs(md.eigenvalue), (md.label, o.label)
         assert o.label == md.label
+
+
+# ----------------------------------------------------------------------------- runaway start
+def test_runaway_start_solves_the_supports_torque_balance(monkeypatch):
+    """``simulation.start = "operating_point"`` goes through one :func:`find_start_point`: the
+    turbine's step and Newton (:mod:`.support`) on ``structure.support = "turbine"``, the rigid
+    support's otherwise, both holding ``wind.start_speed`` from ``initial_rpm``."""
+    from aeroelastic import runaway
+    from aeroelastic.stability import operating_point as opm
+    from aeroelastic.stability import support
+
+    calls = []
+
+    def fake(step, rpm, **kw):
+        calls.append((type(step).__name__, type(kw["linearizer"]).__name__, rpm, kw))
+        return "op", None
+
+    monkeypatch.setattr(support, "find_turbine_operating_point", fake)
+    monkeypatch.setattr(opm, "find_operating_point", fake)
+    for sup, step_type, lz_type in (("turbine", "TurbineStep", "TurbineLinearizer"),
+                                    ("rigid", "CoupledStep", "Linearizer")):
+        case = load_case(case_data_dir() / "runaway.toml",
+                         SMALL + [f"structure.support={sup}", "wind.start_speed=6.0",
+                                  "simulation.initial_rpm=17.5"])
+        assert runaway.find_start_point(case) == "op"
+        kind, lz, rpm, kw = calls[-1]
+        assert (kind, lz, rpm) == (step_type, lz_type, 17.5)
+        assert kw["wind0"] == 6.0 and kw["hold"] == "wind"
+    assert len(calls) == 2
+
+
+@pytest.mark.slow
+def test_runaway_starts_at_the_turbine_torque_balance():
+    """On the turbine the runaway starts exactly at the torque balance of its start wind (the
+    tower deflected, every state settled): the integrator's state is the operating point's
+    restart state, and over 2 s at that wind the rotor speed stays within 2e-5 rad/s of the
+    operating point's and the
+    hub (tower top) within 0.2 mm (0.15 % of its 0.127 m static deflection), where a
+    zero-induction start at the same speed and wind runs away (drift > 100 times larger).
+
+    The bound: the torque-balance Newton stops at a residual of 0.05 finite-difference steps
+    per coupled step (the rotor-speed step is 1e-6 rad/s), i.e. at most 5e-8 rad/s per step,
+    1e-5 rad/s over the 200 steps, plus the rotor-speed part of the vibration that the
+    operating point's blade-antisymmetric residual starts (it is steady in the symmetric
+    subspace only: the tilted shaft's skewed inflow, README). Measured: the rotor speed
+    oscillates at ~0.6 Hz between 0 and -1.05e-5 rad/s of the operating point's, with no drift
+    over 7 s (the operating point's own step at the linearisation's tolerance: 4e-7). The runaway's kinematic rotor speed at the
+    operating point is the chart's within 1e-5 (relative): it is not taken about the
+    deflected shaft (tilted 2.5e-3 rad by the tower top), 1 - cos(2.5e-3) = 3e-6 (measured
+    5.9e-6 rad/s, 3.1e-6).
+    """
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.coupling import AeroelasticRotor
+    from aeroelastic.runaway import find_start_point, start_at_operating_point
+
+    over = TURBINE + ["wind.start_speed=6.0", "wind.hold_time=3.0", "wind.end_time=2.5",
+                      "simulation.initial_rpm=17.5"]
+    n = 200  # 2 s
+    res = {}
+    with threadpool_limits(limits=1):
+        for start in ("operating_point", "zero_induction"):
+            case = load_case(case_data_dir() / "runaway.toml", over + [f"simulation.start={start}"])
+            rot = AeroelasticRotor(case)
+            try:
+                sd = rot.model.mbs.systemData
+                if start == "operating_point":
+                    op = find_start_point(case)
+                    sd.SetODE2Coordinates(list(map(float, op.state.q)))
+                    sd.SetODE2Coordinates_t(list(map(float, op.state.qt)))
+                    om_op = rot.model.kinematics(rot.stations).rotor_speed  # at the balance
+                    summary = start_at_operating_point(rot, case, op)
+                    # the integrator restarted from (q, v, a, A) of the operating point holds
+                    # the predictor's start (q*, v*) of RotorSimulation.restart
+                    s, h = op.state, rot.dt
+                    beta, gamma = rot.sim.solver.newmarkBeta, rot.sim.solver.newmarkGamma
+                    v_s = s.qt + h * (1.0 - gamma) * s.aalg
+                    q_s = s.q + h * s.qt + h * h * (0.5 - beta) * s.aalg - h * v_s
+                    assert np.allclose(np.array(sd.GetODE2Coordinates()), q_s, rtol=1e-14, atol=0)
+                    assert np.allclose(np.array(sd.GetODE2Coordinates_t()), v_s, rtol=1e-14,
+                                       atol=0)
+                    assert rot.aero_state is s.aero
+                    assert np.array_equal(rot.model.node_loads[0], s.force)
+                    assert summary["wind_speed_m_s"] == pytest.approx(6.0)
+                    assert 15.0 < summary["tip_speed_ratio"] < 24.0
+                c0, _ = rot.model.hub_position_and_axis()
+                om, hub = [], []
+                for _ in range(n):
+                    kin = rot.step()
+                    om.append(kin.rotor_speed)
+                    hub.append(rot.model.hub_position_and_axis()[0] - c0)
+                res[start] = (np.array(om), np.array(hub), c0)
+            finally:
+                rot.close()
+    om, hub, c0 = res["operating_point"]
+    print(f"operating point: {op.rpm:.4f} rpm, {op.wind:.4f} m/s, residual {op.residual:.3g}; "
+          f"drift {om[-1] - om_op:+.3g} rad/s, max |d omega| {np.max(np.abs(om - om_op)):.3g}, "
+          f"hub moved {np.max(np.abs(hub)):.3g} m; zero induction: drift "
+          f"{res['zero_induction'][0][-1] - res['zero_induction'][0][0]:+.3g} rad/s, hub moved "
+          f"{np.max(np.abs(res['zero_induction'][1])):.3g} m")
+    assert om_op == pytest.approx(op.rpm * math.pi / 30.0, rel=1e-5)
+    drift = float(np.max(np.abs(om - om_op)))
+    assert drift < 2e-5
+    assert np.max(np.abs(hub)) < 2e-4
+    assert abs(res["zero_induction"][0][-1] - res["zero_induction"][0][0]) > 100 * drift

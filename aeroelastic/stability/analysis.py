@@ -26,7 +26,7 @@ from aeroelastic.stability.harmonic import matrix_free_modes
 from aeroelastic.stability.linear import CoupledStep, Linearizer, coupled_blocks, coupled_jacobian
 from aeroelastic.stability.modes import eigen_modes, track
 from aeroelastic.stability.operating_point import (OperatingPointError, continued_operating_point,
-                                                  find_operating_point)
+                                                  find_operating_point, operating_point_solver)
 from aeroelastic.stability.state import RotorState, rotate_state
 
 CSV_COLUMNS = ["rpm", "wind_speed_m_s", "mode", "label", "frequency_hz", "damping_ratio",
@@ -110,14 +110,7 @@ class StabilityAnalysis:
     def _new_step(self, rpm):
         if self.step is not None:
             self.step.close()
-        if self.turbine:
-            from aeroelastic.stability.support import TurbineLinearizer, TurbineStep
-
-            self.step = TurbineStep(self.case, rpm, 1.0)
-            self.linearizer = TurbineLinearizer(self.step)
-        else:
-            self.step = CoupledStep(self.case, rpm, 1.0)
-            self.linearizer = Linearizer(self.step)
+        self.step, self.linearizer, _ = operating_point_solver(self.case, rpm, 1.0)
         self.step.interrupt = self.interrupt
 
     def _cold_operating_point(self, rpm):

@@ -421,6 +421,22 @@ def find_operating_point(step: CoupledStep, rpm: float, *, start: RotorState | N
     return op, sj
 
 
+def operating_point_solver(case, rpm: float, wind: float):
+    """The coupled step, its linearizer and the torque-balance solver of ``case``'s
+    ``structure.support``: ``(CoupledStep, Linearizer, find_operating_point)`` on the rigid
+    support, ``(TurbineStep, TurbineLinearizer, find_turbine_operating_point)`` on the whole
+    turbine (:mod:`.support`); the solvers take the same arguments (``start``, ``wind0``,
+    ``linearizer``, ``lin``, ``hold``, ...)."""
+    if getattr(case.structure, "support", "rigid") == "turbine":
+        from aeroelastic.stability.support import (TurbineLinearizer, TurbineStep,
+                                                   find_turbine_operating_point)
+
+        step = TurbineStep(case, rpm, wind)
+        return step, TurbineLinearizer(step), find_turbine_operating_point
+    step = CoupledStep(case, rpm, wind)
+    return step, Linearizer(step), find_operating_point
+
+
 def continued_operating_point(step: CoupledStep, rpm: float, base: OperatingPoint, *,
                               linearizer: Linearizer, lin=None,
                               previous: OperatingPoint | None = None, min_step: float = 0.25,

@@ -966,7 +966,7 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
                                  start: RotorState | None = None, wind0: float | None = None,
                                  lin=None, tolerance: float = 0.05, max_iterations: int = 30,
                                  quiet: bool = True, relax_steps: int = 300,
-                                 max_relaxations: int = 6):
+                                 max_relaxations: int = 6, hold: str = "rpm"):
     """The runaway operating point on the turbine (:mod:`.operating_point`'s problem: the wind
     at which ``rpm`` is a steady state, every state settled, the tower deflected) by Newton on
     (blade mean, collective) with the symmetric block by whole coupled steps
@@ -975,7 +975,9 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
     line search; where that fails (a kink of a non-smooth state, ``nw``), ``relax_steps`` plain
     coupled steps at the rotor speed held (:func:`.operating_point.relax`, module docstring item
     3), at most ``max_relaxations`` times. ``start``/``wind0``/``lin`` continue from a
-    neighbouring speed. Returns
+    neighbouring speed. ``hold``: as in :func:`.operating_point.find_operating_point`
+    (``"wind"``: ``wind0`` given, the rotor speed found from the first guess ``rpm``: the
+    runaway's start; the rotor speed free in the relaxations). Returns
     ``(OperatingPoint, the symmetric Jacobian)``. (The Newton-Krylov of :mod:`.operating_point`
     with this block as preconditioner did not lower the residual from the cold start here.)"""
     from aeroelastic.stability.operating_point import (NOISE_RESIDUAL, OperatingPoint,
@@ -983,13 +985,18 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
                                                        _sym_expand, _sym_project,
                                                        newton_converged, presettle, relax)
 
+    if hold not in ("rpm", "wind"):
+        raise ValueError(f"hold must be 'rpm' or 'wind', got {hold!r}")
+    if hold == "wind" and wind0 is None:
+        raise ValueError("hold='wind' needs wind0")
     tic = time.perf_counter()
     lz = linearizer
     omega = rpm * math.pi / 30.0
     R = step.rotor.blade.rotor_radius
     steps0 = step.counts["coupled"]
     if start is None:
-        state, wind = presettle(step, step.initial_state(), wind0 or omega * R / 18.0)
+        state, wind = presettle(step, step.initial_state(), wind0 or omega * R / 18.0,
+                                secant=4 if hold == "rpm" else 0)
     else:
         state, wind = start, float(wind0)
         ch = lz.chart(state)
@@ -1022,25 +1029,27 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
                   f"blade asymmetry {asym:.2g}", flush=True)
         if newton_converged(rpm, norm, tolerance, it, max_iterations, state, wind):
             break
-        unknown = ch.n_blade  # the rotor-speed slot: the wind in it
+        unknown = ch.n_blade  # the rotor-speed slot: the wind in it for hold = "rpm"
         if A is None:
             if sj is None or it > 0:
                 sj = lz.jacobian(state, symmetric=True)
                 n_jac += 1
-            dv = 1e-4 * wind
-            step.wind = wind + dv
-            lz.chart(state)
-            rv, _ = _sym_project(ch, ch.local(step.step(state)))
-            step.wind = wind
             A = sj.matrix - np.eye(sj.matrix.shape[0])
-            A[:, unknown] = (rv - r) / dv
+            if hold == "rpm":
+                dv = 1e-4 * wind
+                step.wind = wind + dv
+                lz.chart(state)
+                rv, _ = _sym_project(ch, ch.local(step.step(state)))
+                step.wind = wind
+                A[:, unknown] = (rv - r) / dv
             lu = sla.lu_factor(A)
         dz = sla.lu_solve(lu, -r)
         lam = 1.0
         for _ in range(8):
             x = lam * dz
-            dwind = float(x[unknown])
-            x[unknown] = 0.0
+            dwind = float(x[unknown]) if hold == "rpm" else 0.0
+            if hold == "rpm":
+                x[unknown] = 0.0
             ch_t, r_t, norm_t, asym_t = residual(ch.state(_sym_expand(ch, x)), wind + dwind)
             if norm_t < norm:
                 break
@@ -1053,8 +1062,8 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
                     f"operating point at {rpm:.2f} rpm: the Newton step does not lower the "
                     f"residual {norm:.3g} (wind {wind:.3f} m/s) after {n_relax} relaxations")
             # Newton stalls on a kink: plain coupled steps (operating_point.py, item 3)
-            trial, ch_t, r_t, norm_t, k, diverged = relax(step, lz, state, wind, relax_steps,
-                                                          omega, tolerance)
+            trial, ch_t, r_t, norm_t, k, diverged = relax(
+                step, lz, state, wind, relax_steps, omega if hold == "rpm" else None, tolerance)
             step.wind = wind
             if ch_t is None or (diverged and norm_t >= norm):
                 raise OperatingPointError(
