@@ -152,6 +152,7 @@ class AeroelasticRotor:
             sd.SetODE2Coordinates(list(map(float, q)), configuration=conf)
             sd.SetODE2Coordinates_t(list(map(float, q_t)), configuration=conf)
         self.sim.time = self.model.time = float(t)
+        self.model.refresh()
         self.aero_state = aero_state
         if node_loads is not None:
             self.model.set_node_loads(*(np.asarray(a, float) for a in node_loads))

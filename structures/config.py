@@ -61,6 +61,10 @@ class StructureConfig:
     ``support_stiffness_factor``: scales every stiffness of the support bodies (tower, tower top,
     shaft side of the bearing); a study knob, e.g. to show which rotor-mode shifts are coupling
     with the support (they vanish as the factor grows).
+    ``model``: ``"beam"`` (Beam3D blades, :mod:`structures.rotor`) or ``"modal"`` (each blade a
+    component-mode body, ``ObjectFFRFreducedOrder``, with the ``n_modes`` lowest modes of the
+    beam blade clamped and prestressed at ``modal_reference_rpm``, its geometric stiffness
+    scaled with the rotor speed squared: :mod:`structures.modal_rotor`).
     """
 
     flap_stiffness_factor: float = 1.0
@@ -84,6 +88,9 @@ class StructureConfig:
     support_stiffness_factor: float = 1.0
     n_blades: int = 0
     blade_body: str = ""
+    model: str = "beam"
+    n_modes: int = 12
+    modal_reference_rpm: float = 12.1
 
     def __post_init__(self):
         for k in ("flap_stiffness_factor", "edge_stiffness_factor", "torsion_stiffness_factor",
@@ -112,6 +119,18 @@ class StructureConfig:
             raise ValueError(f"structure.support must be 'rigid' or 'turbine', got "
                              f"{self.support!r}")
         _check_factor("rigid_compliance_ratio", self.rigid_compliance_ratio)
+        if self.model not in ("beam", "modal"):
+            raise ValueError(f"structure.model must be 'beam' or 'modal', got {self.model!r}")
+        n = self.n_modes
+        if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 60:
+            raise ValueError(f"structure.n_modes must be an integer in 1..60, got {n!r}")
+        r = self.modal_reference_rpm
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) \
+                or not 0.0 < r <= 100.0:
+            raise ValueError(f"structure.modal_reference_rpm must be in (0, 100] rpm, got {r!r}")
+        if self.model == "modal" and self.support != "rigid":
+            raise ValueError("structure.model = 'modal' needs structure.support = 'rigid' (the "
+                             "component-mode blades are not built on the turbine support yet)")
         _check_factor("support_stiffness_factor", self.support_stiffness_factor)
         n = self.support_elements
         if isinstance(n, bool) or not isinstance(n, int) or not 0 <= n <= 200:

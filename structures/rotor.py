@@ -184,6 +184,32 @@ class RotorModel:
                 f"twisted towards 90 deg: pitch {config.pitch_deg} deg); not supported",
                 field="structure.pitch_deg")
         self.ref_pos, self.ref_rot, self.ref_ang = ref_pos, ref_rot, ref_ang
+        self._add_blades(exu, ei, HT, hub_body, m_ground_origin, omega0, root_penalty)
+        mbs.Assemble()
+        self._index_blades()
+        self._hub_index = mbs.GetNodeODE2Index(hub_node)
+        self._support_index = [np.array([mbs.GetNodeODE2Index(n) for n in nodes], dtype=int)
+                               for nodes in self.support_nodes]
+        self._ref_rot_T = np.swapaxes(ref_rot, -1, -2).copy()
+        self.time = 0.0
+        self._kinematics_cache = None
+        self._station_arrays = {}  # id(stations) -> contiguous arrays for the kinematics kernel
+        self._last_loads = (np.zeros((nb, nn, 3)), np.zeros((nb, nn, 3)))
+        if omega0 != 0.0 and prestressed:
+            self._start_in_equilibrium(omega0)
+
+    # ---------------------------------------------------------------- blades
+    def _add_blades(self, exu, ei, HT, hub_body, m_ground_origin, omega0: float,
+                    root_penalty: float | None) -> None:
+        """The blades of the beam model: ``NodeRigidBodyRxyz`` nodes with their lumped bodies
+        and node loads, ``ObjectBeamGeometricallyExact`` elements, the damper connectors, the
+        root clamps (see the module docstring)."""
+        mbs, b, config = self.mbs, self.blade, self.config
+        nb, nn = self.n_blades, b.n_nodes
+        R_root, p_root = self.R_root, self.p_root
+        ref_pos, ref_rot, ref_ang = self.ref_pos, self.ref_rot, self.ref_ang
+        rotating_frame_rpm = self.rotating_frame_rpm
+        ex = np.array([1.0, 0.0, 0.0])
         w0 = omega0 * ex
         node_ids = np.empty((nb, nn), dtype=object)
         body_ids = np.empty((nb, nn), dtype=object)
@@ -267,23 +293,17 @@ class RotorModel:
                     markerNumbers=[m_h, m_r], stiffness=np.diag([kt] * 3 + [kr] * 3),
                     damping=np.zeros((6, 6)), useIntrinsicFormulation=True))
         self.node_ids, self.body_ids = node_ids, body_ids
-        mbs.Assemble()
+
+    def _index_blades(self) -> None:
+        """Coordinate indices of the blade nodes and the node-load list (after ``Assemble``)."""
+        mbs, node_ids = self.mbs, self.node_ids
+        nb, nn = node_ids.shape
         self._index = np.array([[mbs.GetNodeODE2Index(node_ids[k, i]) for i in range(nn)]
                                 for k in range(nb)], dtype=int)
         self._idx6 = self._index[..., None] + np.arange(6)
-        self._hub_index = mbs.GetNodeODE2Index(hub_node)
-        self._support_index = [np.array([mbs.GetNodeODE2Index(n) for n in nodes], dtype=int)
-                               for nodes in self.support_nodes]
-        self._ref_rot_T = np.swapaxes(ref_rot, -1, -2).copy()
         self._force_list = list(self._force_loads.ravel())
         self._torque_list = list(self._torque_loads.ravel())
         self._load_list = self._force_list + self._torque_list  # order of set_node_loads
-        self.time = 0.0
-        self._kinematics_cache = None
-        self._station_arrays = {}  # id(stations) -> contiguous arrays for the kinematics kernel
-        self._last_loads = (np.zeros((nb, nn, 3)), np.zeros((nb, nn, 3)))
-        if omega0 != 0.0 and prestressed:
-            self._start_in_equilibrium(omega0)
 
     # ------------------------------------------------------------- turbine support
     def _add_hub_body(self, ei, hub_node, extra_polar: float):
@@ -451,12 +471,21 @@ class RotorModel:
         sd.SetODE2Coordinates_t(qt, configuration=exu.ConfigurationType.Current)
 
     # ------------------------------------------------------------------ state access
+    def _blade_coordinates(self, q, qt):
+        """Coordinates and velocities in the layout the node index ``_idx6`` reads (Rxyz beam
+        nodes): the model's own for the beam model."""
+        return q, qt
+
+    def refresh(self, rotor_speed: float | None = None) -> None:
+        """Update the parameters that follow the state (called after every completed step and
+        at a restart); the beam model has none."""
+
     def node_state(self, configuration=None):
         """Node positions ``[nb,nn,3]``, rotations ``[nb,nn,3,3]``, velocities, angular
         velocities (Exudyn frame) from the current coordinates."""
         sd = self.mbs.systemData
-        q = np.asarray(sd.GetODE2Coordinates())
-        qt = np.asarray(sd.GetODE2Coordinates_t())
+        q, qt = self._blade_coordinates(np.asarray(sd.GetODE2Coordinates()),
+                                        np.asarray(sd.GetODE2Coordinates_t()))
         dq, dqt = q[self._idx6], qt[self._idx6]
         pos = self.ref_pos + dq[..., :3]
         ang = self.ref_ang + dq[..., 3:]
@@ -521,6 +550,7 @@ class RotorModel:
         if q is None:
             sd = self.mbs.systemData
             q, qt = np.asarray(sd.GetODE2Coordinates()), np.asarray(sd.GetODE2Coordinates_t())
+        q, qt = self._blade_coordinates(q, qt)
         nb, ns = self._idx6.shape[0], st.s.size
         axis, vel, omega, c2 = (np.empty((nb, ns, 3)) for _ in range(4))
         frame = np.empty((nb, ns, 3, 3))
@@ -574,6 +604,7 @@ class RotorModel:
             q, qt = sd.GetODE2Coordinates(), sd.GetODE2Coordinates_t()
         if rotor_acceleration is None:
             rotor_acceleration = self.rotor_acceleration
+        q, qt = self._blade_coordinates(q, qt)
         nb, ns = self._idx6.shape[0], st.s.size
         vectors = np.empty((4, nb, ns, 3))  # position, velocity, angular velocity, axis point
         frame = np.empty((nb, ns, 3, 3))
@@ -725,11 +756,15 @@ class RotorModel:
 
 
 def build_rotor(htc_path, config: StructureConfig | None = None, **kwargs) -> RotorModel:
-    """Convenience: read the htc, discretise the blade, build the rotor model."""
+    """Convenience: read the htc, discretise the blade, build the rotor model (``config.model``:
+    the beam model or :class:`structures.modal_rotor.ModalRotorModel`)."""
     config = config or StructureConfig()
     htc = read_htc(htc_path)
     layout = rotor_layout_from_htc(htc, config)
     blade = blade_structure_from_htc(htc, config)
+    if config.model == "modal":
+        from structures.modal_rotor import ModalRotorModel
+        return ModalRotorModel(blade, config, layout, **kwargs)
     if config.support == "turbine" and "turbine" not in kwargs:
         kwargs["turbine"] = turbine_layout(htc, config)
     return RotorModel(blade, config, layout, **kwargs)

@@ -118,6 +118,7 @@ class RotorSimulation:
                 return True  # SolveSteps also calls it at its start
             self.steps += 1
             self.time = self.model.time = t
+            self.model.refresh()  # state-following parameters (modal: geometric stiffness)
             if newton_loads and self._step_load_calls == 0:
                 # converged at the predictor: no load evaluation at this state; evaluate it
                 # now so that the caller's load state advances (the structure saw the
@@ -227,9 +228,10 @@ class RotorSimulation:
         self.stale_load_steps = int(state.get("stale_load_steps", self.stale_load_steps))
         self._step_load_calls = 0
         self._stop = False
+        self._set_state(q, v, a)  # before the loads: the modal model maps them with the state
         self.model.set_node_loads(np.asarray(state["node_force"], float),
                                   np.asarray(state["node_moment"], float))
-        self._set_state(q, v, a)
+        self.model.refresh()
         self._start_loads_ready = False
         if self.load_fn is not None and self.options.load_coupling != "newton":
             self._update_loads(t)
