@@ -87,13 +87,35 @@ def compute(case, rpm: float, n_modes: int, with_damping: bool | None = None) ->
     blade = blade_structure_from_htc(htc, cfg)
     b = blade_modes(blade, cfg, layout, rpm=rpm, n_modes=n_modes, with_damping=with_damping)
     r, ground = _rotor_result(cfg, htc, layout, blade, rpm, 2 * n_modes + 1, with_damping)
-    return {
+    out = {
         "case": str(case.name), "htc": str(case.turbine.htc), "rpm": rpm,
         "n_elements": cfg.n_elements, "support": cfg.support,
         "modes": [m.as_dict() for m in b.modes],
         "rotor_modes": [m.as_dict() for m in r.modes],
         "rotor_modes_ground_frame": ground,
     }
+    if cfg.model == "modal":
+        out["modal_model"] = modal_model_frequencies(blade, cfg, layout, rpm, b, r)
+    return out
+
+
+def modal_model_frequencies(blade, cfg, layout, rpm: float, beam_blade: ModalResult,
+                            beam_rotor: ModalResult) -> dict:
+    """``structure.model = "modal"``: the component-mode rotor's blade (hub held) and rotor
+    frequencies at ``rpm`` (:func:`structures.modal_rotor.modal_rotor_frequencies`) beside the
+    beam model's modes of the same order (both sorted by frequency)."""
+    from structures.modal_rotor import ModalRotorModel, modal_rotor_frequencies
+
+    model = ModalRotorModel(blade, cfg, layout, hub="free", rotor_speed_rpm=rpm)
+    rows = {}
+    for kind, beam in (("blade", beam_blade), ("rotor", beam_rotor)):
+        f = modal_rotor_frequencies(model, kind)
+        ref = [m for m in beam.modes if m.pattern != "rigid"]
+        rows[kind] = [{"label": m.label, "beam_hz": m.frequency_hz, "modal_hz": float(fm),
+                       "difference_pct": 100.0 * (float(fm) / m.frequency_hz - 1.0)}
+                      for m, fm in zip(ref, f)]
+    return {"n_modes": model.modes.n_modes, "reference_rpm": model.modes.rpm_ref,
+            "blade": rows["blade"], "rotor": rows["rotor"]}
 
 
 def campbell_diagram(case, rpm_max: float, n_modes: int, out: Path) -> dict:
@@ -168,6 +190,14 @@ def _print_table(res: dict) -> None:
     print("rotor on the free hub (rotating frame):")
     for m in res["rotor_modes"]:
         print(f"  {m['label']:<26s} {m['frequency_hz']:8.4f} Hz")
+    mm = res.get("modal_model")
+    if mm:
+        print(f"modal model ({mm['n_modes']} modes per blade, reference {mm['reference_rpm']:g} "
+              "rpm): beam / modal")
+        for kind in ("blade", "rotor"):
+            for row in mm[kind]:
+                print(f"  {kind} {row['label']:<26s} {row['beam_hz']:8.4f} {row['modal_hz']:8.4f} "
+                      f"Hz ({row['difference_pct']:+.3f} %)")
 
 
 def run_modes(args: argparse.Namespace) -> int:

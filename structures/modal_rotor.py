@@ -189,7 +189,7 @@ class ModalRotorModel(RotorModel):
         mass_diag = sparse.csr_matrix(sparse.diags(np.repeat(point_mass.reshape(-1), 3)))
         gravity = self.R_ground.T @ np.array([0.0, 0.0, -9.81])
         self.node_ids = self.body_ids = None
-        self._ffrf, self._modal_nodes, self._modal_loads, self._geometric = [], [], [], []
+        self._ffrf, self._modal_nodes, self._geometric = [], [], []
         U = np.einsum("kij,njm->knim", self.R_root, md.displacement)  # hub (= Exudyn) frame
         TH = np.einsum("kij,njm->knim", self.R_root, md.rotation)
         self._centrifugal_force = np.empty((nb, nm))
@@ -226,14 +226,11 @@ class ModalRotorModel(RotorModel):
                 mPhitTPsi=inv.mPhitTPsi, mPhitTPsiTilde=inv.mPhitTPsiTilde,
                 mXRefTildePsi=inv.mXRefTildePsi, mXRefTildePsiTilde=inv.mXRefTildePsiTilde,
                 computeFFRFterms=True))
-            # the geometric stiffness, set every step (a parameter set on the FFRF object would
-            # need a new Assemble())
+            # the geometric stiffness (set every step: a parameter set on the FFRF object would
+            # need a new Assemble()) and the modal forces of the loads, on one generic object
             self._geometric.append(mbs.AddObject(ei.ObjectGenericODE2(
-                nodeNumbers=[gn], stiffnessMatrix=_matrix(exu, md.geometric_stiffness(omega0)))))
-            for j in range(nm):
-                mk = mbs.AddMarker(ei.MarkerNodeCoordinate(nodeNumber=gn, coordinate=j))
-                self._modal_loads.append(mbs.AddLoad(ei.LoadCoordinate(markerNumber=mk,
-                                                                       load=0.0)))
+                nodeNumbers=[gn], stiffnessMatrix=_matrix(exu, md.geometric_stiffness(omega0)),
+                forceVector=[0.0] * nm)))
             if self.config.gravity:
                 mm = mbs.AddMarker(ei.MarkerBodyMass(bodyNumber=obj))
                 mbs.AddLoad(ei.LoadMassProportional(markerNumber=mm, loadVector=list(gravity)))
@@ -252,7 +249,6 @@ class ModalRotorModel(RotorModel):
                                      dtype=np.int64)
         self._n_coordinates = len(mbs.systemData.GetODE2Coordinates())
         self._idx6 = self._n_coordinates + np.arange(nb * nn * 6).reshape(nb, nn, 6)
-        self._load_list = self._modal_loads + [self._hub_force, self._hub_torque]
 
     def _start_in_equilibrium(self, omega: float) -> None:
         """Modal coordinates at the FFRF's own centrifugal equilibrium at ``omega``:
@@ -308,10 +304,11 @@ class ModalRotorModel(RotorModel):
 
     def set_node_loads(self, fn: np.ndarray, mn: np.ndarray) -> None:
         """The node loads as generalized forces (:meth:`generalized_loads`) on the modal
-        coordinates and the hub node."""
+        coordinates (the ``forceVector`` of each blade's ``ObjectGenericODE2``) and the hub
+        node."""
         Q, F, T = self.generalized_loads(fn, mn)
         mbs = self.mbs
-        deque(map(mbs.SetLoadParameter, self._modal_loads, repeat("load"), Q.ravel().tolist()),
+        deque(map(mbs.SetObjectParameter, self._geometric, repeat("forceVector"), Q.tolist()),
               maxlen=0)
         mbs.SetLoadParameter(self._hub_force, "loadVector", F.tolist())
         mbs.SetLoadParameter(self._hub_torque, "loadVector", T.tolist())
@@ -359,20 +356,21 @@ def node_coordinates_kernel(qx, qtx, offset, hub, modal_index, U, TH, ref_pos, r
     wh1 = ca * db - sa * cb * dc
     wh2 = sa * db + ca * cb * dc
     out = offset
+    u = np.empty(3)
+    ud = np.empty(3)
+    th = np.empty(3)
+    thd = np.empty(3)
+    loc = np.empty(3)
     for k in range(nb):
         i0 = modal_index[k]
         for n in range(nn):
-            u = np.zeros(3)
-            ud = np.zeros(3)
-            th = np.zeros(3)
-            thd = np.zeros(3)
             for i in range(3):
+                u[i] = ud[i] = th[i] = thd[i] = 0.0
                 for j in range(nm):
                     u[i] += U[k, n, i, j] * qx[i0 + j]
                     ud[i] += U[k, n, i, j] * qtx[i0 + j]
                     th[i] += TH[k, n, i, j] * qx[i0 + j]
                     thd[i] += TH[k, n, i, j] * qtx[i0 + j]
-            loc = np.empty(3)
             for i in range(3):
                 loc[i] = ref_pos[k, n, i] + u[i]
             for i in range(3):
@@ -426,20 +424,20 @@ def generalized_loads_kernel(q, hub, modal_index, U, TH, ref_pos, fn, mn, Q, F, 
     for i in range(3):
         F[i] = 0.0
         T[i] = 0.0
+    loc = np.empty(3)
+    r = np.empty(3)
+    fl = np.empty(3)
+    ml = np.empty(3)
     for k in range(nb):
         i0 = modal_index[k]
         for j in range(nm):
             Q[k, j] = 0.0
         for n in range(nn):
-            loc = np.empty(3)
             for i in range(3):
                 s = 0.0
                 for j in range(nm):
                     s += U[k, n, i, j] * q[i0 + j]
                 loc[i] = ref_pos[k, n, i] + s
-            r = np.empty(3)
-            fl = np.empty(3)
-            ml = np.empty(3)
             for i in range(3):
                 r[i] = A[i, 0] * loc[0] + A[i, 1] * loc[1] + A[i, 2] * loc[2]
                 fl[i] = A[0, i] * fn[k, n, 0] + A[1, i] * fn[k, n, 1] + A[2, i] * fn[k, n, 2]

@@ -109,6 +109,9 @@ def check_isotropic(case: CaseConfig, supports: tuple = ("rigid",)) -> None:
     a case that breaks this is refused, naming the key. ``supports``: the structure supports the
     caller handles (``"turbine"``: :mod:`.support`, multi-blade coordinates)."""
     st, w = case.structure, case.wind
+    if getattr(st, "model", "beam") != "beam":
+        raise ValueError(f"stability: structure.model = {st.model!r} is not supported (the "
+                         "analysis charts the beam model's nodes); use structure.model = 'beam'")
     problems = []
     if getattr(st, "support", "rigid") not in supports:
         problems.append(f"structure.support = {st.support!r} (the tower and nacelle make the "
