@@ -88,15 +88,33 @@ class ComponentModes:
 
 
 def component_modes(blade, config: StructureConfig, layout: RotorLayout,
-                    n_modes: int | None = None, rpm_ref: float | None = None) -> ComponentModes:
+                    n_modes: int | None = None, rpm_ref: float | None = None,
+                    node_loads: tuple[np.ndarray, np.ndarray] | None = None) -> ComponentModes:
     """:class:`ComponentModes` from the beam model (one blade, hub held, cone and pitch of
     ``config``): modes of the blade at its centrifugal equilibrium of ``rpm_ref`` (default
-    ``config.modal_reference_rpm``), the ``n_modes`` (default ``config.n_modes``) lowest."""
+    ``config.modal_reference_rpm``), the ``n_modes`` (default ``config.n_modes``) lowest.
+
+    ``node_loads`` (diagnostic): node forces and moments ``[nn, 3]`` on the blade at azimuth 0
+    (Exudyn frame) added to the prestress, i.e. modes and stiffness about the beam's loaded,
+    deflected equilibrium (its geometric stiffness then also scales with ``Omega^2``)."""
     nm = int(n_modes or config.n_modes)
     rpm_ref = float(rpm_ref or config.modal_reference_rpm)
     beam = RotorModel(blade, config, layout, hub="fixed", n_blades=1, rotating_frame_rpm=rpm_ref)
     _prestress(beam, unlock_azimuth=False)
     mbs = beam.mbs
+    if node_loads is not None:
+        from structures.prestress import _inertia_moments, _static_settings
+        from exudyn import ConfigurationType as CT
+        om = rpm_ref * math.pi / 30.0
+        ss = _static_settings(beam.exu)
+        ss.staticSolver.numberOfLoadSteps = 4
+        for _ in range(3):  # the inertia moments follow the deflected sections
+            beam.set_node_loads(np.asarray(node_loads[0], float)[None],
+                                np.asarray(node_loads[1], float)[None] + _inertia_moments(beam, om))
+            if not mbs.SolveStatic(ss):
+                raise RuntimeError("static solution of the loaded rotating blade did not converge")
+        mbs.systemData.SetODE2Coordinates(mbs.systemData.GetODE2Coordinates(),
+                                          configuration=CT.Initial)
     M, K, _D, N = linearise(beam)
     w2, Y = eigh(0.5 * (K + K.T), M)
     if nm > Y.shape[1]:
