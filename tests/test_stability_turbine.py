@@ -430,3 +430,26 @@ def test_runaway_starts_at_the_turbine_torque_balance():
     assert drift < 2e-5
     assert np.max(np.abs(hub)) < 2e-4
     assert abs(res["zero_induction"][0][-1] - res["zero_induction"][0][0]) > 100 * drift
+
+
+@pytest.mark.slow
+def test_turbine_nw_operating_point_from_the_bem_one_is_the_same_fixed_point(small_turbine_nw):
+    """The nw torque balance started from the bem one (the stability analysis' cold start on
+    the turbine, :func:`bem_started_turbine_operating_point`) is the fixed point found from the
+    model's start: same wind, same tip deflection."""
+    from threadpoolctl import threadpool_limits
+
+    from aeroelastic.stability.support import (TurbineLinearizer, TurbineStep,
+                                               bem_started_turbine_operating_point)
+
+    ref = small_turbine_nw["op"]
+    with threadpool_limits(limits=1):
+        step = TurbineStep(load_case(case_data_dir() / "runaway.toml", NW), RPM, 1.0)
+        try:
+            op, _ = bem_started_turbine_operating_point(step, RPM,
+                                                        linearizer=TurbineLinearizer(step))
+        finally:
+            step.close()
+    assert op.wind == pytest.approx(ref.wind, rel=1e-4)
+    assert op.tip_flap == pytest.approx(ref.tip_flap, rel=1e-3)
+    assert op.residual < 0.05

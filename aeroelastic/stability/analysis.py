@@ -137,6 +137,19 @@ class StabilityAnalysis:
                 error = exc
         raise error
 
+    def _cold_turbine_operating_point(self, rpm):
+        """The turbine's operating point of ``rpm`` without a neighbour to continue from: from
+        the model's start (bem), from the bem one (nw,
+        :func:`.support.bem_started_turbine_operating_point`: from the start the nw Newton
+        stalled on the base rotor at 20 and 21 rpm, from the bem point it converged in 4
+        iterations)."""
+        from aeroelastic.stability.support import (bem_started_turbine_operating_point,
+                                                   find_turbine_operating_point)
+
+        solve = (bem_started_turbine_operating_point if self.case.aero.model == "nw"
+                 else find_turbine_operating_point)
+        return solve(self.step, rpm, linearizer=self.linearizer)
+
     def run(self, rpms, out_dir: Path | None = None) -> list[dict]:
         """Every rotor speed of ``rpms``; with ``out_dir`` the outputs are written after each
         one (a long ``nw`` curve stopped early keeps the speeds done)."""
@@ -154,8 +167,7 @@ class StabilityAnalysis:
 
                     if prev is None or prev[0] is None:
                         self._new_step(rpm)
-                        op, lin = find_turbine_operating_point(self.step, rpm,
-                                                               linearizer=self.linearizer)
+                        op, lin = self._cold_turbine_operating_point(rpm)
                     else:
                         op, lin = find_turbine_operating_point(
                             self.step, rpm, start=prev[0].state, wind0=prev[0].wind,

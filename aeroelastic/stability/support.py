@@ -962,6 +962,36 @@ def azimuth_check(lz: TurbineLinearizer, reference: RotorState, angle_deg: float
 
 
 # ----------------------------------------------------------------------------- operating point
+def bem_started_turbine_operating_point(step: TurbineStep, rpm: float, *,
+                                        linearizer: TurbineLinearizer, **kw):
+    """The ``nw`` operating point on the turbine from the ``bem`` one of the same rotor speed:
+    the bem torque balance (:func:`find_turbine_operating_point`, a step of the same case with
+    ``aero.model = "bem"``) gives the deflected blades and tower; the near wake and every other
+    aero state of ``step``'s model are settled on that frozen structure
+    (:func:`.operating_point.presettle`, the wind by its torque secant), and Newton continues
+    from there. Why: from the undeformed start the nw Newton stalls on the turbine and its
+    plain-step relaxation does not settle (the lightly damped tower makes the residual grow),
+    while bem converges from the same start (base rotor, 20 rpm). ``kw`` go to the nw solve."""
+    from dataclasses import replace
+
+    from aeroelastic.stability.operating_point import presettle
+
+    bem_case = replace(step.case, aero=replace(step.case.aero, model="bem"))
+    bem_step = TurbineStep(bem_case, rpm, step.wind)
+    try:
+        base, _ = find_turbine_operating_point(bem_step, rpm,
+                                               linearizer=TurbineLinearizer(bem_step))
+    finally:
+        bem_step.close()
+    b = base.state
+    CoupledStep._set(step.model, b.q, b.qt)
+    aero = step.rotor.aero.initial_state(
+        step.rotor.section_kinematics(0.0, step.model.kinematics(step.rotor.stations)))
+    state, wind = presettle(step, RotorState(b.q, b.qt, b.force, b.moment, aero), base.wind)
+    return find_turbine_operating_point(step, rpm, start=state, wind0=wind,
+                                        linearizer=linearizer, **kw)
+
+
 def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: TurbineLinearizer,
                                  start: RotorState | None = None, wind0: float | None = None,
                                  lin=None, tolerance: float = 0.05, max_iterations: int = 30,
