@@ -63,8 +63,9 @@ class StructureConfig:
     with the support (they vanish as the factor grows).
     ``model``: ``"beam"`` (Beam3D blades, :mod:`structures.rotor`) or ``"modal"`` (each blade a
     component-mode body, ``ObjectFFRFreducedOrder``, with the ``n_modes`` lowest modes of the
-    beam blade clamped and prestressed at ``modal_reference_rpm``, its geometric stiffness
-    scaled with the rotor speed squared: :mod:`structures.modal_rotor`).
+    beam blade clamped and prestressed at ``modal_reference_rpm``, with
+    ``modal_static_shapes`` plus 7 static load shapes, its geometric stiffness scaled with the
+    rotor speed squared: :mod:`structures.modal_rotor`).
     """
 
     flap_stiffness_factor: float = 1.0
@@ -91,13 +92,14 @@ class StructureConfig:
     model: str = "beam"
     n_modes: int = 12
     modal_reference_rpm: float = 12.1
+    modal_static_shapes: bool = True
 
     def __post_init__(self):
         for k in ("flap_stiffness_factor", "edge_stiffness_factor", "torsion_stiffness_factor",
                   "shear_stiffness_factor", "axial_stiffness_factor"):
             _check_factor(k, getattr(self, k))
         for k in ("shear_rigid", "cg_offset", "elastic_axis_offset", "damping", "gravity",
-                  "drivetrain_flexible"):
+                  "drivetrain_flexible", "modal_static_shapes"):
             _check_bool("structure", k, getattr(self, k))
         n = self.n_elements
         if isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= 1000:

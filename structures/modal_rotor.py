@@ -92,7 +92,10 @@ def component_modes(blade, config: StructureConfig, layout: RotorLayout,
                     node_loads: tuple[np.ndarray, np.ndarray] | None = None) -> ComponentModes:
     """:class:`ComponentModes` from the beam model (one blade, hub held, cone and pitch of
     ``config``): modes of the blade at its centrifugal equilibrium of ``rpm_ref`` (default
-    ``config.modal_reference_rpm``), the ``n_modes`` (default ``config.n_modes``) lowest.
+    ``config.modal_reference_rpm``), the ``n_modes`` (default ``config.n_modes``) lowest, and
+    with ``config.modal_static_shapes`` the static responses to the distributed loads of
+    :data:`STATIC_LOADS` (so that the quasi-static response to such loads, e.g. the elastic twist
+    under the aerodynamic moments that the torsion modes above 10 Hz carry, is exact).
 
     ``node_loads`` (diagnostic): node forces and moments ``[nn, 3]`` on the blade at azimuth 0
     (Exudyn frame) added to the prestress, i.e. modes and stiffness about the beam's loaded,
@@ -116,11 +119,20 @@ def component_modes(blade, config: StructureConfig, layout: RotorLayout,
         mbs.systemData.SetODE2Coordinates(mbs.systemData.GetODE2Coordinates(),
                                           configuration=CT.Initial)
     M, K, _D, N = linearise(beam)
-    w2, Y = eigh(0.5 * (K + K.T), M)
+    Ks = 0.5 * (K + K.T)
+    w2, Y = eigh(Ks, M)
     if nm > Y.shape[1]:
         raise ValueError(f"structure.n_modes = {nm} exceeds the beam blade's {Y.shape[1]} "
                          "degrees of freedom")
-    V = N.T @ Y[:, :nm]  # full coordinates of the modes
+    Y = Y[:, :nm]
+    if config.modal_static_shapes:
+        # static responses to the distributed loads of STATIC_LOADS, then Ritz vectors of the
+        # modes and them together (the lowest stay the modes, the rest are stiff pseudo-modes)
+        S = np.linalg.solve(Ks, N @ static_loads(beam).T)
+        B = np.column_stack([Y, S])
+        w2, Z = eigh(B.T @ Ks @ B, B.T @ M @ B)
+        Y = B @ Z
+    V = N.T @ Y  # full coordinates of the basis
     for c in beam._centrifugal:  # structural stiffness only: the FFRF has its own spin softening
         mbs.SetObjectParameter(c, "activeConnector", False)
     M_f, K_f, D_f = (np.asarray(a) for a in mbs.ComputeLinearizedSystem(
@@ -132,14 +144,47 @@ def component_modes(blade, config: StructureConfig, layout: RotorLayout,
     idx = beam._idx6[0]
     ang = beam.ref_ang[0] + q0[idx[:, 3:]]
     u = V[idx[:, :3], :]
-    th = np.stack([rxyz_angular_velocity(ang, V[idx[:, 3:], j]) for j in range(nm)], axis=-1)
+    th = np.stack([rxyz_angular_velocity(ang, V[idx[:, 3:], j]) for j in range(V.shape[1])],
+                  axis=-1)
     Rt = beam.R_root[0].T  # Exudyn frame of that model -> blade-root frame
     sym = lambda A: V.T @ (0.5 * (A + A.T)) @ V  # noqa: E731
     return ComponentModes(
         rpm_ref=rpm_ref, displacement=np.einsum("ij,njm->nim", Rt, u),
         rotation=np.einsum("ij,njm->nim", Rt, th), mass=sym(M_f), stiffness_0=sym(K_0),
         stiffness_ref=sym(K_f), damping=V.T @ D_f @ V,
-        frequency_hz=np.sqrt(np.abs(w2[:nm])) / (2 * math.pi))
+        frequency_hz=np.sqrt(np.abs(w2[:V.shape[1]])) / (2 * math.pi))
+
+
+#: distributed loads whose static response :func:`component_modes` adds to the modes: (kind,
+#: power of s / L) with kind a force along the node's flapwise (y_e) or edgewise (-x_e)
+#: principal axis or a moment about the span axis (torsion)
+STATIC_LOADS = (("flap", 0), ("flap", 1), ("edge", 0), ("edge", 1),
+                ("torsion", 0), ("torsion", 1), ("torsion", 2))
+
+
+def static_loads(beam: RotorModel) -> np.ndarray:
+    """``[len(STATIC_LOADS), n_coordinates]`` generalized forces of the distributed loads of
+    :data:`STATIC_LOADS` (per unit length, lumped over each node's half elements) on blade 1 of
+    ``beam`` at its current state (Rxyz rotation coordinates: ``Q = G^T m``)."""
+    from exudyn import ConfigurationType
+
+    b = beam.blade
+    q = np.asarray(beam.mbs.systemData.GetODE2Coordinates(configuration=ConfigurationType.Initial))
+    idx = beam._idx6[0]
+    ang = beam.ref_ang[0] + q[idx[:, 3:]]
+    G = np.stack([rxyz_angular_velocity(ang, np.broadcast_to(e, ang.shape)) for e in np.eye(3)],
+                 axis=-1)  # angular velocity per unit Rxyz rate
+    R = beam.ref_rot[0]
+    width = np.diff(np.concatenate([[0.0], 0.5 * (b.node_s[1:] + b.node_s[:-1]), [b.length]]))
+    s = b.node_s / b.length
+    out = np.zeros((len(STATIC_LOADS), q.size))
+    for j, (kind, power) in enumerate(STATIC_LOADS):
+        w = width * s ** power
+        if kind == "torsion":
+            out[j, idx[:, 3:]] = np.einsum("nij,ni->nj", G, R[:, :, 0] * w[:, None])
+        else:
+            out[j, idx[:, :3]] = R[:, :, 1 if kind == "flap" else 2] * w[:, None]
+    return out
 
 
 def section_points(blade) -> tuple[np.ndarray, np.ndarray]:
