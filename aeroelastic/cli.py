@@ -143,7 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--repeat", type=int, default=5, help="repetitions (median reported)")
     b.add_argument("--seconds", type=float, default=None, help="simulated seconds (coupled)")
     b.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="coupled: override a field of the baseline case (repeatable)")
+                   help="coupled: override a field of the baseline case; structure: a "
+                        "structure.* key (repeatable)")
     b.add_argument("--method", choices=["dense", "matrix-free"], default=None,
                    help="stability: eigen-solution method (default dense)")
     b.set_defaults(func=_cmd_bench)

@@ -114,7 +114,9 @@ def modal_model_frequencies(blade, cfg, layout, rpm: float, beam_blade: ModalRes
         rows[kind] = [{"label": m.label, "beam_hz": m.frequency_hz, "modal_hz": float(fm),
                        "difference_pct": 100.0 * (float(fm) / m.frequency_hz - 1.0)}
                       for m, fm in zip(ref, f)]
-    return {"n_modes": model.modes.n_modes, "reference_rpm": model.modes.rpm_ref,
+    md = model.modes
+    return {"n_modes": md.n_modes - md.n_static, "static_shapes": md.n_static,
+            "reference_rpm": md.rpm_ref,
             "blade": rows["blade"], "rotor": rows["rotor"]}
 
 
@@ -192,8 +194,8 @@ def _print_table(res: dict) -> None:
         print(f"  {m['label']:<26s} {m['frequency_hz']:8.4f} Hz")
     mm = res.get("modal_model")
     if mm:
-        print(f"modal model ({mm['n_modes']} modes per blade, reference {mm['reference_rpm']:g} "
-              "rpm): beam / modal")
+        print(f"modal model ({mm['n_modes']} modes + {mm['static_shapes']} static shapes per "
+              f"blade, reference {mm['reference_rpm']:g} rpm): beam / modal")
         for kind in ("blade", "rotor"):
             for row in mm[kind]:
                 print(f"  {kind} {row['label']:<26s} {row['beam_hz']:8.4f} {row['modal_hz']:8.4f} "

@@ -90,7 +90,7 @@ class StructureConfig:
     n_blades: int = 0
     blade_body: str = ""
     model: str = "beam"
-    n_modes: int = 12
+    n_modes: int = 9
     modal_reference_rpm: float = 12.1
     modal_static_shapes: bool = True
 

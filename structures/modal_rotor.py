@@ -61,7 +61,9 @@ class ComponentModes:
     ``displacement`` / ``rotation`` ``[nn, 3, nm]``: node translation and rotation vector per
     unit modal coordinate (mass-normalised); ``mass``, ``stiffness_0`` (unloaded),
     ``stiffness_ref`` (elastic + geometric at ``rpm_ref``), ``damping`` ``[nm, nm]``;
-    ``frequency_hz`` the beam's rotating-blade frequencies at ``rpm_ref``."""
+    ``frequency_hz`` the beam's rotating-blade frequencies at ``rpm_ref`` (Ritz frequencies of
+    the basis: the modes', then the static shapes' stiff pseudo-modes); ``n_static`` static
+    shapes among the ``n_modes`` coordinates."""
 
     rpm_ref: float
     displacement: np.ndarray
@@ -71,9 +73,11 @@ class ComponentModes:
     stiffness_ref: np.ndarray
     damping: np.ndarray
     frequency_hz: np.ndarray
+    n_static: int = 0
 
     @property
     def n_modes(self) -> int:
+        """Coordinates per blade: the modes and the static shapes."""
         return self.mass.shape[0]
 
     def geometric_stiffness(self, omega: float) -> np.ndarray:
@@ -152,7 +156,8 @@ def component_modes(blade, config: StructureConfig, layout: RotorLayout,
         rpm_ref=rpm_ref, displacement=np.einsum("ij,njm->nim", Rt, u),
         rotation=np.einsum("ij,njm->nim", Rt, th), mass=sym(M_f), stiffness_0=sym(K_0),
         stiffness_ref=sym(K_f), damping=V.T @ D_f @ V,
-        frequency_hz=np.sqrt(np.abs(w2[:V.shape[1]])) / (2 * math.pi))
+        frequency_hz=np.sqrt(np.abs(w2[:V.shape[1]])) / (2 * math.pi),
+        n_static=V.shape[1] - nm)
 
 
 #: distributed loads whose static response :func:`component_modes` adds to the modes: (kind,

@@ -8,7 +8,8 @@ moments, consistent lumping to the nodes, Exudyn load parameters set). Reported:
 driven one step per call (``structure_step_ms_per_call``), loads every Newton iteration
 (``structure_step_ms_newton``), without structural damping (``structure_step_ms_undamped``,
 the damper connectors cost ~0.5 ms), the Python share (kinematics + loads) per update, Newton
-iterations and Jacobian updates per step, and the solver settings.
+iterations and Jacobian updates per step, and the solver settings. ``--set structure.KEY=VALUE``
+changes the model (e.g. ``structure.model=modal``).
 """
 from __future__ import annotations
 
@@ -22,12 +23,25 @@ N_STEPS = 250
 N_STATIONS = 40
 
 
-def _setup(coupling: str, n_elements: int = 20, dt: float = 0.02, damping: bool = True):
+def structure_overrides(overrides) -> dict:
+    """``--set structure.KEY=VALUE`` items -> the ``[structure]`` table (other keys: error)."""
+    from aeroelastic.configio import ConfigError, apply_overrides
+
+    table = apply_overrides({}, list(overrides or []))
+    other = sorted(set(table) - {"structure"})
+    if other:
+        raise ConfigError(f"bench structure: only structure.* keys can be set, got {other}")
+    return table.get("structure", {})
+
+
+def _setup(coupling: str, n_elements: int = 20, dt: float = 0.02, damping: bool = True,
+           structure: dict | None = None):
     from structures.config import SolverOptions, StructureConfig
     from structures.rotor import RotorSimulation, build_rotor
     from aeroelastic.turbine import default_htc
 
-    cfg = StructureConfig(n_elements=n_elements, damping=damping)
+    cfg = StructureConfig.from_dict({"n_elements": n_elements, **(structure or {}),
+                                     "damping": damping})
     model = build_rotor(default_htc(), cfg, hub="free", rotor_speed_rpm=12.1)
     s = np.linspace(0.5, model.blade.length - 0.2, N_STATIONS)
     st = model.stations(s, offset=np.column_stack([-0.5 * np.ones(N_STATIONS),
@@ -44,9 +58,9 @@ def _setup(coupling: str, n_elements: int = 20, dt: float = 0.02, damping: bool 
     return model, st, sim, opts
 
 
-def _time_run(coupling: str, per_call: bool = False,
-              damping: bool = True) -> tuple[float, float, float]:
-    model, st, sim, opts = _setup(coupling, damping=damping)
+def _time_run(coupling: str, per_call: bool = False, damping: bool = True,
+              structure: dict | None = None) -> tuple[float, float, float]:
+    model, st, sim, opts = _setup(coupling, damping=damping, structure=structure)
     sim.run(5 * opts.dt)  # warm-up
     n0, j0, t0s = sim.newton_iterations, sim.jacobian_updates, sim.steps
     tic = time.perf_counter()
@@ -64,12 +78,14 @@ def _time_run(coupling: str, per_call: bool = False,
 @benchmarks.register("structure")
 def run(args) -> dict:
     repeat = max(1, int(getattr(args, "repeat", 3)))
-    res = [_time_run("step") for _ in range(repeat)]
+    table = structure_overrides(getattr(args, "set", None))
+    res = [_time_run("step", structure=table) for _ in range(repeat)]
     ms = [r[0] for r in res]
-    per_call = [_time_run("step", per_call=True)[0] for _ in range(max(1, repeat // 2))]
-    newton = [_time_run("newton")[0] for _ in range(max(1, repeat // 2))]
-    undamped = [_time_run("step", damping=False)[0] for _ in range(max(1, repeat // 2))]
-    model, st, sim, opts = _setup("step")
+    half = max(1, repeat // 2)
+    per_call = [_time_run("step", per_call=True, structure=table)[0] for _ in range(half)]
+    newton = [_time_run("newton", structure=table)[0] for _ in range(half)]
+    undamped = [_time_run("step", damping=False, structure=table)[0] for _ in range(half)]
+    model, st, sim, opts = _setup("step", structure=table)
     f = np.zeros((model.n_blades, N_STATIONS, 3))
     n = 200
     tic = time.perf_counter()
@@ -87,7 +103,9 @@ def run(args) -> dict:
         "newton_iterations_per_step": float(np.median([r[1] for r in res])),
         "jacobian_updates_per_step": float(np.median([r[2] for r in res])),
         "dt": opts.dt,
-        "n_elements_per_blade": 20,
+        "n_elements_per_blade": model.blade.n_nodes - 1,
+        "structure_model": model.config.model,
+        "overrides": list(getattr(args, "set", None) or []),
         "n_stations": N_STATIONS,
         "solver": (f"Exudyn generalized-alpha, spectral radius {opts.spectral_radius}, "
                    f"modified Newton, Jacobian update per step, rel. tol "
