@@ -239,5 +239,9 @@ def test_bad_model_names_and_unsupported_setups_are_config_errors():
     with pytest.raises(ValueError, match="support = 'rigid'"):
         StructureConfig(model="modal", support="turbine")
     from aeroelastic.config import load_case
+    from aeroelastic.stability.linear import check_isotropic
+    quick = syn.NREL_HTC.parent / "runaway_quick.toml"
     with pytest.raises(ValueError, match="structure.model"):
-        load_case(syn.NREL_HTC.parent / "runaway_quick.toml", ["structure.model=foo"])
+        load_case(quick, ["structure.model=foo"])
+    with pytest.raises(ValueError, match="stability: structure.model = 'modal' is not supported"):
+        check_isotropic(load_case(quick, ["structure.model=modal"]))
