@@ -245,3 +245,39 @@ def test_bad_model_names_and_unsupported_setups_are_config_errors():
         load_case(quick, ["structure.model=foo"])
     with pytest.raises(ValueError, match="stability: structure.model = 'modal' is not supported"):
         check_isotropic(load_case(quick, ["structure.model=modal"]))
+
+
+def test_spinning_rotor_flap_frequency_in_the_time_domain(nrel):
+    """The modal rotor spinning at 12.1 rpm (time integration: the FFRF's Coriolis and spin
+    terms, the geometric stiffness set from the hub speed): its symmetric flap vibration has the
+    beam's rotating-frame 1st flap symmetric frequency within 0.5 %, 6 % above standstill."""
+    cfg, layout, blade, md = nrel
+    beam = rotor_modes(blade, StructureConfig(), layout, rpm=12.1, n_modes=6)
+    f_beam = beam.by_label("1st flap symmetric").frequency_hz
+    model = ModalRotorModel(blade, cfg, layout, hub="free", rotor_speed_rpm=12.1, modes=md)
+    st = model.stations(np.linspace(1.0, blade.length, 21))
+    shape = (st.s / blade.length) ** 2
+    tip = []
+
+    def loads(t, kin):
+        f = np.zeros(kin.position.shape)
+        if t < 0.6:
+            f[..., 0] = 400.0 * shape[None, :]
+        return f, None
+
+    def on_step(t, kin):
+        if t > 5.0:
+            d = kin.position[:, -1] - kin.rotor_centre
+            tip.append((t, float(np.mean(d @ kin.shaft_axis))))
+
+    sim = RotorSimulation(model, SolverOptions(dt=0.02), st, load_fn=loads, on_step=on_step)
+    sim.run(35.0)
+    t, x = np.array(tip).T
+    x = x - x.mean()
+    up = np.flatnonzero((x[:-1] < 0) & (x[1:] >= 0))
+    tz = t[up] - x[up] * (t[up + 1] - t[up]) / (x[up + 1] - x[up])
+    f_sim = (len(tz) - 1) / (tz[-1] - tz[0])
+    assert f_sim == pytest.approx(f_beam, rel=5e-3)
+    f0 = rotor_modes(blade, StructureConfig(), layout, rpm=0.0, n_modes=6).by_label(
+        "1st flap symmetric").frequency_hz
+    assert f_sim / f0 - 1 > 0.06
