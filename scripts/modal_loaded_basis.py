@@ -1,13 +1,17 @@
-"""Diagnostic: the modal rotor with its modes and stiffness taken about the beam's *loaded*
-equilibrium (centrifugal + the aerodynamic node loads of a beam runaway's checkpoint) instead
-of the centrifugal one, then the runaway of the case with it.
+"""Diagnostic: the modal rotor about the beam's *loaded* equilibrium (centrifugal + the
+aerodynamic node loads of a beam runaway's checkpoint) instead of the undeformed blade, then the
+runaway of the case with it.
 
     python scripts/modal_loaded_basis.py BEAM_RUN_DIR CASE.toml OUT_DIR [--aero bem] [--set K=V ...]
 
 ``BEAM_RUN_DIR/checkpoint.h5`` (a ``structure.model = "beam"`` runaway of the same case) gives
-the node loads of blade 1 and the rotor speed (the reference speed of the basis). Not a model
-option: it tests whether the geometric nonlinearity of the deflected blade (which the linear
-modal model about the undeformed blade lacks) explains a difference to the beam model.
+the node loads of blade 1 and the rotor speed (the reference speed). The FFRF mesh and the
+equivalent beam nodes sit at the beam's deflected, twisted equilibrium under those loads; modes,
+static shapes and the tangent stiffness are the beam's there (only its centrifugal geometric
+stiffness is scaled with ``Omega^2``); a constant modal force holds that state in equilibrium
+at the reference speed and loads (``structures.modal_rotor.component_modes(node_loads=...)``).
+Not a model option: it tests whether the geometric nonlinearity of the deflected blade (which
+the linear modal model about the undeformed blade lacks) explains a difference to the beam.
 """
 from __future__ import annotations
 

@@ -74,6 +74,14 @@ class ComponentModes:
     damping: np.ndarray
     frequency_hz: np.ndarray
     n_static: int = 0
+    #: loaded reference (``component_modes(node_loads=...)``, diagnostic; None: the undeformed
+    #: blade): node displacement ``[nn, 3]`` and node frames ``[nn, 3, 3]`` of the deflected
+    #: blade, the reference node forces / moments ``[2, nn, 3]`` (blade-root frame) and the
+    #: centrifugal part of the geometric stiffness (the only part scaled with ``Omega^2``)
+    base_displacement: np.ndarray | None = None
+    base_frame: np.ndarray | None = None
+    reference_loads: np.ndarray | None = None
+    centrifugal_stiffness: np.ndarray | None = None
 
     @property
     def n_modes(self) -> int:
@@ -83,10 +91,15 @@ class ComponentModes:
     def geometric_stiffness(self, omega: float) -> np.ndarray:
         """Reduced geometric stiffness at the rotor speed ``omega`` [rad/s]."""
         om_ref = self.rpm_ref * math.pi / 30.0
-        return (omega / om_ref) ** 2 * (self.stiffness_ref - self.stiffness_0)
+        if self.centrifugal_stiffness is None:
+            return (omega / om_ref) ** 2 * (self.stiffness_ref - self.stiffness_0)
+        return (self.stiffness_ref - self.stiffness_0
+                + ((omega / om_ref) ** 2 - 1.0) * self.centrifugal_stiffness)
 
     def stiffness(self, omega: float) -> np.ndarray:
         """Reduced elastic + geometric stiffness at the rotor speed ``omega`` [rad/s]."""
+        if self.centrifugal_stiffness is not None:
+            return self.stiffness_0 + self.geometric_stiffness(omega)
         om_ref = self.rpm_ref * math.pi / 30.0
         return self.stiffness_0 + (omega / om_ref) ** 2 * (self.stiffness_ref - self.stiffness_0)
 
@@ -152,12 +165,27 @@ def component_modes(blade, config: StructureConfig, layout: RotorLayout,
                   axis=-1)
     Rt = beam.R_root[0].T  # Exudyn frame of that model -> blade-root frame
     sym = lambda A: V.T @ (0.5 * (A + A.T)) @ V  # noqa: E731
+    base = {}
+    if node_loads is not None:
+        pos, R, _, _ = beam.node_state()
+        centrifugal = RotorModel(blade, config, layout, hub="fixed", n_blades=1,
+                                 rotating_frame_rpm=rpm_ref)
+        _prestress(centrifugal, unlock_azimuth=False)
+        for c in centrifugal._centrifugal:
+            centrifugal.mbs.SetObjectParameter(c, "activeConnector", False)
+        K_c = np.asarray(centrifugal.mbs.ComputeLinearizedSystem(
+            projectIntoConstraintNullspace=False)[1])
+        base = dict(base_displacement=(pos[0] - beam.ref_pos[0]) @ Rt.T,
+                    base_frame=np.einsum("ij,njk->nik", Rt, R[0]),
+                    reference_loads=np.stack([np.asarray(node_loads[0], float) @ Rt.T,
+                                              np.asarray(node_loads[1], float) @ Rt.T]),
+                    centrifugal_stiffness=sym(K_c) - sym(K_0))
     return ComponentModes(
         rpm_ref=rpm_ref, displacement=np.einsum("ij,njm->nim", Rt, u),
         rotation=np.einsum("ij,njm->nim", Rt, th), mass=sym(M_f), stiffness_0=sym(K_0),
         stiffness_ref=sym(K_f), damping=V.T @ D_f @ V,
         frequency_hz=np.sqrt(np.abs(w2[:V.shape[1]])) / (2 * math.pi),
-        n_static=V.shape[1] - nm)
+        n_static=V.shape[1] - nm, **base)
 
 
 #: distributed loads whose static response :func:`component_modes` adds to the modes: (kind,
@@ -262,9 +290,17 @@ class ModalRotorModel(RotorModel):
         TH = np.einsum("kij,njm->knim", self.R_root, md.rotation)
         self._centrifugal_force = np.empty((nb, nm))
         self._spin_softening = np.empty((nb, nm, nm))
+        if md.base_displacement is None:  # the undeformed blade
+            self._base_pos, self._base_rot = self.ref_pos, self.ref_rot
+        else:  # the loaded reference (diagnostic)
+            self._base_pos = np.ascontiguousarray(
+                self.ref_pos + np.einsum("kij,nj->kni", self.R_root, md.base_displacement))
+            self._base_rot = np.ascontiguousarray(
+                np.einsum("kij,njl->knil", self.R_root, md.base_frame))
         for k in range(nb):
-            X = self.ref_pos[k][:, None, :] + np.einsum("nij,npj->npi", self.ref_rot[k], points)
-            r = X - self.ref_pos[k][:, None, :]
+            X = self._base_pos[k][:, None, :] + np.einsum("nij,npj->npi", self._base_rot[k],
+                                                          points)
+            r = X - self._base_pos[k][:, None, :]
             psi = U[k][:, None] + np.cross(TH[k][:, None], r[..., None], axisa=2, axisb=2,
                                            axisc=2)
             psi = psi.reshape(-1, nm)  # [nn * 4 * 3, nm]
@@ -306,6 +342,16 @@ class ModalRotorModel(RotorModel):
             self._modal_nodes.append(gn)
         self._U = np.ascontiguousarray(U)
         self._TH = np.ascontiguousarray(TH)
+        # modal force that holds the loaded reference in equilibrium at the reference speed:
+        # -(its loads' generalized force + the centrifugal one); zero for the undeformed blade
+        self._reference_force = np.zeros((nb, nm))
+        if md.reference_loads is not None:
+            om = md.rpm_ref * math.pi / 30.0
+            f_ref = np.einsum("kij,nj->kni", self.R_root, md.reference_loads[0])
+            m_ref = np.einsum("kij,nj->kni", self.R_root, md.reference_loads[1])
+            self._reference_force = -(np.einsum("knim,kni->km", U, f_ref)
+                                      + np.einsum("knim,kni->km", TH, m_ref)
+                                      + om ** 2 * self._centrifugal_force)
         mp = mbs.AddMarker(ei.MarkerNodePosition(nodeNumber=self.hub_node))
         mr = mbs.AddMarker(ei.MarkerNodeRigid(nodeNumber=self.hub_node))
         self._hub_force = mbs.AddLoad(ei.LoadForceVector(markerNumber=mp, loadVector=[0.0] * 3))
@@ -328,7 +374,8 @@ class ModalRotorModel(RotorModel):
         q = np.asarray(sd.GetODE2Coordinates(configuration=exu.ConfigurationType.Initial))
         for k in range(self.n_blades):
             qf = np.linalg.solve(K - omega ** 2 * self._spin_softening[k],
-                                 omega ** 2 * self._centrifugal_force[k])
+                                 omega ** 2 * self._centrifugal_force[k]
+                                 + self._reference_force[k])
             i0 = self._modal_index[k]
             q[i0:i0 + qf.size] = qf
         for conf in (exu.ConfigurationType.Initial, exu.ConfigurationType.Current):
@@ -345,7 +392,8 @@ class ModalRotorModel(RotorModel):
         qx[:n] = q
         qtx[:n] = qt
         node_coordinates_kernel(qx, qtx, n, self._hub_index, self._modal_index, self._U,
-                                self._TH, self.ref_pos, self.ref_rot, self.ref_ang)
+                                self._TH, self._base_pos, self._base_rot, self.ref_pos,
+                                self.ref_ang)
         return qx, qtx
 
     def refresh(self, rotor_speed: float | None = None) -> None:
@@ -366,7 +414,7 @@ class ModalRotorModel(RotorModel):
         Q = np.empty((nb, nm))
         F, T = np.empty(3), np.empty(3)
         generalized_loads_kernel(q, self._hub_index, self._modal_index, self._U, self._TH,
-                                 self.ref_pos, np.ascontiguousarray(fn, dtype=float),
+                                 self._base_pos, np.ascontiguousarray(fn, dtype=float),
                                  np.ascontiguousarray(mn, dtype=float), Q, F, T)
         return Q, F, T
 
@@ -375,6 +423,7 @@ class ModalRotorModel(RotorModel):
         coordinates (the ``forceVector`` of each blade's ``ObjectGenericODE2``) and the hub
         node."""
         Q, F, T = self.generalized_loads(fn, mn)
+        Q += self._reference_force
         mbs = self.mbs
         deque(map(mbs.SetObjectParameter, self._geometric, repeat("forceVector"), Q.tolist()),
               maxlen=0)
@@ -405,12 +454,16 @@ def _matrix(exu, A: np.ndarray):
 
 
 @njit(cache=True, nogil=True)
-def node_coordinates_kernel(qx, qtx, offset, hub, modal_index, U, TH, ref_pos, ref_rot, ref_ang):
+def node_coordinates_kernel(qx, qtx, offset, hub, modal_index, U, TH, base_pos, base_rot, ref_pos,
+                            ref_ang):
     """Equivalent beam-node coordinates written into ``qx[offset:]``, ``qtx[offset:]`` (blade,
     node, 6: position minus reference, Rxyz angles minus reference; their rates) from the hub
     node (Rxyz, reference at the origin, unrotated) and the modal coordinates in ``qx``,
-    ``qtx``: ``x = p_H + A (X + U q)``, ``R = A exp(TH q) R_ref``, ``v = v_H + w_H x A (X + U q)
-    + A U q'``, ``w = w_H + A TH q'`` (first order in the deformation rotation)."""
+    ``qtx``: ``x = p_H + A (X + U q)``, ``R = A exp(TH q) R_base``, ``v = v_H + w_H x A (X + U q)
+    + A U q'``, ``w = w_H + A TH q'`` (first order in the deformation rotation); ``X``,
+    ``R_base`` the base state (``base_pos``, ``base_rot``: the undeformed ``ref_pos``,
+    ``ref_rot`` unless a loaded reference is used), the output relative to ``ref_pos``,
+    ``ref_ang``."""
     nb, nn, _, nm = U.shape
     A = np.empty((3, 3))
     E = np.empty((3, 3))
@@ -440,7 +493,7 @@ def node_coordinates_kernel(qx, qtx, offset, hub, modal_index, U, TH, ref_pos, r
                     th[i] += TH[k, n, i, j] * qx[i0 + j]
                     thd[i] += TH[k, n, i, j] * qtx[i0 + j]
             for i in range(3):
-                loc[i] = ref_pos[k, n, i] + u[i]
+                loc[i] = base_pos[k, n, i] + u[i]
             for i in range(3):
                 x = qx[hub + i] + A[i, 0] * loc[0] + A[i, 1] * loc[1] + A[i, 2] * loc[2]
                 qx[out + i] = x - ref_pos[k, n, i]
@@ -456,8 +509,8 @@ def node_coordinates_kernel(qx, qtx, offset, hub, modal_index, U, TH, ref_pos, r
             rotvec_matrix_into(th[0], th[1], th[2], E)
             for i in range(3):  # R0 = E R_ref, R = A R0
                 for j in range(3):
-                    R0[i, j] = E[i, 0] * ref_rot[k, n, 0, j] + E[i, 1] * ref_rot[k, n, 1, j] \
-                        + E[i, 2] * ref_rot[k, n, 2, j]
+                    R0[i, j] = E[i, 0] * base_rot[k, n, 0, j] + E[i, 1] * base_rot[k, n, 1, j] \
+                        + E[i, 2] * base_rot[k, n, 2, j]
             for i in range(3):
                 for j in range(3):
                     R[i, j] = A[i, 0] * R0[0, j] + A[i, 1] * R0[1, j] + A[i, 2] * R0[2, j]
@@ -482,7 +535,7 @@ def node_coordinates_kernel(qx, qtx, offset, hub, modal_index, U, TH, ref_pos, r
 
 
 @njit(cache=True, nogil=True)
-def generalized_loads_kernel(q, hub, modal_index, U, TH, ref_pos, fn, mn, Q, F, T):
+def generalized_loads_kernel(q, hub, modal_index, U, TH, base_pos, fn, mn, Q, F, T):
     """Virtual work of node forces ``fn`` and moments ``mn`` ``[nb, nn, 3]`` (Exudyn frame) on
     the modal coordinates, ``Q[k] = sum_n U^T A^T f + TH^T A^T m``, and on the hub node: ``F =
     sum f``, ``T = sum (x - p_H) x f + m`` with the deformed node positions ``x``; filled."""
@@ -505,7 +558,7 @@ def generalized_loads_kernel(q, hub, modal_index, U, TH, ref_pos, fn, mn, Q, F, 
                 s = 0.0
                 for j in range(nm):
                     s += U[k, n, i, j] * q[i0 + j]
-                loc[i] = ref_pos[k, n, i] + s
+                loc[i] = base_pos[k, n, i] + s
             for i in range(3):
                 r[i] = A[i, 0] * loc[0] + A[i, 1] * loc[1] + A[i, 2] * loc[2]
                 fl[i] = A[0, i] * fn[k, n, 0] + A[1, i] * fn[k, n, 1] + A[2, i] * fn[k, n, 2]
