@@ -46,8 +46,11 @@ class AeroelasticRotor:
         sim = case.simulation
         self.dt = sim.dt
         self.blade = load_blade_aero(case.turbine.htc, case.aero.n_sections, case.aero.distribution)
+        extra = {}
+        if case.structure.model == "modal" and case.structure.modal_reference == "operating_point":
+            extra["modes"] = operating_point_modes(case)
         self.model = build_rotor(case.turbine.htc, case.structure, hub="free",
-                                 rotor_speed_rpm=sim.initial_rpm)
+                                 rotor_speed_rpm=sim.initial_rpm, **extra)
         self.n_blades = self.model.n_blades
         chord = self.blade.chord
         # loads at the quarter chord: c/4 towards the leading edge from the half-chord line
@@ -194,6 +197,31 @@ class AeroelasticRotor:
 
     def close(self) -> None:
         self.sim.close()
+
+
+def operating_point_modes(case: CaseConfig):
+    """``structure.modal_reference = "operating_point"``: the component modes of
+    :func:`structures.modal_rotor.component_modes` about the beam model's deflected equilibrium
+    at the torque balance of ``wind.start_speed`` (:func:`aeroelastic.runaway.find_start_point`
+    on the case with ``structure.model = "beam"``): its node loads on blade 1, turned back to
+    azimuth 0, and its rotor speed as the reference speed."""
+    from dataclasses import replace
+
+    from aeroelastic.runaway import find_start_point
+    from structures.htc import read_htc
+    from structures.layout import blade_structure_from_htc, rotor_layout_from_htc
+    from structures.modal_rotor import component_modes
+
+    beam_case = replace(case, structure=replace(case.structure, model="beam"))
+    op = find_start_point(beam_case)
+    beam = build_rotor(case.turbine.htc, beam_case.structure, hub="free")
+    R = _rotation_x(-float(op.state.q[beam._hub_index + 3]))
+    force = np.asarray(op.state.force)[0] @ R.T
+    moment = np.asarray(op.state.moment)[0] @ R.T
+    htc = read_htc(case.turbine.htc)
+    return component_modes(blade_structure_from_htc(htc, case.structure), case.structure,
+                           rotor_layout_from_htc(htc, case.structure), rpm_ref=op.rpm,
+                           node_loads=(force, moment))
 
 
 def _rotation_x(angle: float) -> np.ndarray:

@@ -65,7 +65,10 @@ class StructureConfig:
     component-mode body, ``ObjectFFRFreducedOrder``, with the ``n_modes`` lowest modes of the
     beam blade clamped and prestressed at ``modal_reference_rpm``, with
     ``modal_static_shapes`` plus 7 static load shapes, its geometric stiffness scaled with the
-    rotor speed squared: :mod:`structures.modal_rotor`).
+    rotor speed squared: :mod:`structures.modal_rotor`). ``modal_reference``: the modes about
+    the undeformed blade (``"undeformed"``) or about the beam's deflected equilibrium at the
+    torque balance of the case's start wind (``"operating_point"``: mesh, modes and tangent
+    stiffness there, :func:`aeroelastic.coupling.operating_point_modes`).
     """
 
     flap_stiffness_factor: float = 1.0
@@ -93,6 +96,7 @@ class StructureConfig:
     n_modes: int = 9
     modal_reference_rpm: float = 12.1
     modal_static_shapes: bool = True
+    modal_reference: str = "undeformed"
 
     def __post_init__(self):
         for k in ("flap_stiffness_factor", "edge_stiffness_factor", "torsion_stiffness_factor",
@@ -130,6 +134,9 @@ class StructureConfig:
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not math.isfinite(r) \
                 or not 0.0 < r <= 100.0:
             raise ValueError(f"structure.modal_reference_rpm must be in (0, 100] rpm, got {r!r}")
+        if self.modal_reference not in ("undeformed", "operating_point"):
+            raise ValueError("structure.modal_reference must be 'undeformed' or "
+                             f"'operating_point', got {self.modal_reference!r}")
         if self.model == "modal" and self.support != "rigid":
             raise ValueError("structure.model = 'modal' needs structure.support = 'rigid' (the "
                              "component-mode blades are not built on the turbine support yet)")

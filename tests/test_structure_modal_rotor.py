@@ -236,6 +236,8 @@ def test_bad_model_names_and_unsupported_setups_are_config_errors():
         StructureConfig(model="foo")
     with pytest.raises(ValueError, match="structure.n_modes"):
         StructureConfig(model="modal", n_modes=0)
+    with pytest.raises(ValueError, match="structure.modal_reference"):
+        StructureConfig(model="modal", modal_reference="deflected")
     with pytest.raises(ValueError, match="support = 'rigid'"):
         StructureConfig(model="modal", support="turbine")
     from aeroelastic.config import load_case
