@@ -978,6 +978,7 @@ def bem_started_turbine_operating_point(step: TurbineStep, rpm: float, *,
 
     bem_case = replace(step.case, aero=replace(step.case.aero, model="bem"))
     bem_step = TurbineStep(bem_case, rpm, step.wind)
+    bem_step.interrupt = step.interrupt  # a SIGTERM stops the bem solve too
     try:
         base, _ = find_turbine_operating_point(bem_step, rpm,
                                                linearizer=TurbineLinearizer(bem_step))
