@@ -453,3 +453,36 @@ def test_turbine_nw_operating_point_from_the_bem_one_is_the_same_fixed_point(sma
     assert op.wind == pytest.approx(ref.wind, rel=1e-4)
     assert op.tip_flap == pytest.approx(ref.tip_flap, rel=1e-3)
     assert op.residual < 0.05
+
+
+def test_turbine_torque_balance_of_a_wind_by_secant_on_the_rotor_speed(monkeypatch):
+    """``hold = "wind"`` on the turbine: a secant on the rotor speed of the operating points of
+    given speed finds the speed whose balance has the wind, each solve continued from the
+    last; a wind never reached is named. (Operating points of a model wind ``V(rpm)``.)"""
+    from aeroelastic.stability import support
+    from aeroelastic.stability.operating_point import OperatingPoint, OperatingPointError
+
+    def model_wind(rpm):
+        return 0.32 * rpm + 0.004 * (rpm - 17.0) ** 2
+
+    solves = []
+
+    def fake(step, rpm, *, start=None, wind0=None, lin=None, **kw):
+        solves.append((rpm, start))
+        return OperatingPoint(rpm=rpm, wind=model_wind(rpm), state=f"state {rpm}", residual=0.0,
+                              rotor_acceleration=0.0, iterations=2, jacobians=0,
+                              wall_time=0.0), "lin"
+
+    monkeypatch.setattr(support, "find_turbine_operating_point", fake)
+
+    class Step:
+        counts = {"coupled": 0}
+
+    op, lin = support.operating_point_at_wind(Step(), 17.5, 5.8, linearizer=None)
+    assert op.wind == pytest.approx(5.8, rel=1e-6) and lin == "lin"
+    assert model_wind(op.rpm) == pytest.approx(5.8, rel=1e-6)
+    assert solves[0] == (17.5, None)  # cold at the first guess
+    assert all(s == f"state {r0}" for (r0, _), (_, s) in zip(solves, solves[1:]))  # continued
+    assert len(solves) <= 5 and op.iterations == 2 * len(solves)
+    with pytest.raises(OperatingPointError, match="no torque balance at 50.0000 m/s"):
+        support.operating_point_at_wind(Step(), 17.5, 50.0, linearizer=None, max_secant=2)

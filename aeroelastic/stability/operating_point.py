@@ -440,13 +440,15 @@ def operating_point_solver(case, rpm: float, wind: float):
 def continued_operating_point(step: CoupledStep, rpm: float, base: OperatingPoint, *,
                               linearizer: Linearizer, lin=None,
                               previous: OperatingPoint | None = None, min_step: float = 0.25,
-                              max_step: float = 1.0, quiet: bool = True, **kw):
+                              max_step: float = 1.0, quiet: bool = True,
+                              find=find_operating_point, **kw):
     """The operating point at ``rpm`` continued from ``base`` (a neighbouring speed's): the
     state spun to the new speed, the wind predicted by the secant through ``previous`` and
     ``base`` (if given), in rpm steps of at most ``max_step``. Where a Newton solve fails, the
     rpm step is halved (down to ``min_step`` rpm) and the intermediate speeds solved first,
     each continued from the last (the secant through the last two). Returns
-    ``(OperatingPoint, by-parts Jacobian)`` as :func:`find_operating_point`; raises
+    ``(OperatingPoint, by-parts Jacobian)`` as :func:`find_operating_point` (or ``find``: the
+    turbine's solver, :func:`.support.find_turbine_operating_point`); raises
     :class:`OperatingPointError` naming ``rpm``."""
     cur, prev = base, previous
     at = base.rpm
@@ -457,8 +459,8 @@ def continued_operating_point(step: CoupledStep, rpm: float, base: OperatingPoin
         if prev is not None and abs(cur.rpm - prev.rpm) > 1e-9:
             wind += (cur.wind - prev.wind) / (cur.rpm - prev.rpm) * (r_try - cur.rpm)
         try:
-            op, lin = find_operating_point(step, r_try, start=cur.state, wind0=wind,
-                                           linearizer=linearizer, lin=lin, quiet=quiet, **kw)
+            op, lin = find(step, r_try, start=cur.state, wind0=wind, linearizer=linearizer,
+                           lin=lin, quiet=quiet, **kw)
         except OperatingPointError as exc:
             h *= 0.5
             if abs(h) < min_step:

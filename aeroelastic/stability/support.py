@@ -1006,28 +1006,33 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
     line search; where that fails (a kink of a non-smooth state, ``nw``), ``relax_steps`` plain
     coupled steps at the rotor speed held (:func:`.operating_point.relax`, module docstring item
     3), at most ``max_relaxations`` times. ``start``/``wind0``/``lin`` continue from a
-    neighbouring speed. ``hold``: as in :func:`.operating_point.find_operating_point`
-    (``"wind"``: ``wind0`` given, the rotor speed found from the first guess ``rpm``: the
-    runaway's start; the rotor speed free in the relaxations). Returns
+    neighbouring speed. Returns
     ``(OperatingPoint, the symmetric Jacobian)``. (The Newton-Krylov of :mod:`.operating_point`
-    with this block as preconditioner did not lower the residual from the cold start here.)"""
+    with this block as preconditioner did not lower the residual from the cold start here.)
+
+    ``hold = "wind"`` (the runaway's start): the rotor speed at which the torque balance has
+    the wind ``wind0`` (``rpm`` the first guess), by :func:`operating_point_at_wind`."""
+    if hold not in ("rpm", "wind"):
+        raise ValueError(f"hold must be 'rpm' or 'wind', got {hold!r}")
+    if hold == "wind":
+        if wind0 is None:
+            raise ValueError("hold='wind' needs wind0")
+        return operating_point_at_wind(step, rpm, wind0, linearizer=linearizer, start=start,
+                                       lin=lin, tolerance=tolerance,
+                                       max_iterations=max_iterations, quiet=quiet,
+                                       relax_steps=relax_steps, max_relaxations=max_relaxations)
     from aeroelastic.stability.operating_point import (NOISE_RESIDUAL, OperatingPoint,
                                                        OperatingPointError, _kinematics,
                                                        _sym_expand, _sym_project,
                                                        newton_converged, presettle, relax)
 
-    if hold not in ("rpm", "wind"):
-        raise ValueError(f"hold must be 'rpm' or 'wind', got {hold!r}")
-    if hold == "wind" and wind0 is None:
-        raise ValueError("hold='wind' needs wind0")
     tic = time.perf_counter()
     lz = linearizer
     omega = rpm * math.pi / 30.0
     R = step.rotor.blade.rotor_radius
     steps0 = step.counts["coupled"]
     if start is None:
-        state, wind = presettle(step, step.initial_state(), wind0 or omega * R / 18.0,
-                                secant=4 if hold == "rpm" else 0)
+        state, wind = presettle(step, step.initial_state(), wind0 or omega * R / 18.0)
     else:
         state, wind = start, float(wind0)
         ch = lz.chart(state)
@@ -1060,27 +1065,25 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
                   f"blade asymmetry {asym:.2g}", flush=True)
         if newton_converged(rpm, norm, tolerance, it, max_iterations, state, wind):
             break
-        unknown = ch.n_blade  # the rotor-speed slot: the wind in it for hold = "rpm"
+        unknown = ch.n_blade  # the rotor-speed slot: the wind in it
         if A is None:
             if sj is None or it > 0:
                 sj = lz.jacobian(state, symmetric=True)
                 n_jac += 1
+            dv = 1e-4 * wind
+            step.wind = wind + dv
+            lz.chart(state)
+            rv, _ = _sym_project(ch, ch.local(step.step(state)))
+            step.wind = wind
             A = sj.matrix - np.eye(sj.matrix.shape[0])
-            if hold == "rpm":
-                dv = 1e-4 * wind
-                step.wind = wind + dv
-                lz.chart(state)
-                rv, _ = _sym_project(ch, ch.local(step.step(state)))
-                step.wind = wind
-                A[:, unknown] = (rv - r) / dv
+            A[:, unknown] = (rv - r) / dv
             lu = sla.lu_factor(A)
         dz = sla.lu_solve(lu, -r)
         lam = 1.0
         for _ in range(8):
             x = lam * dz
-            dwind = float(x[unknown]) if hold == "rpm" else 0.0
-            if hold == "rpm":
-                x[unknown] = 0.0
+            dwind = float(x[unknown])
+            x[unknown] = 0.0
             ch_t, r_t, norm_t, asym_t = residual(ch.state(_sym_expand(ch, x)), wind + dwind)
             if norm_t < norm:
                 break
@@ -1093,8 +1096,8 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
                     f"operating point at {rpm:.2f} rpm: the Newton step does not lower the "
                     f"residual {norm:.3g} (wind {wind:.3f} m/s) after {n_relax} relaxations")
             # Newton stalls on a kink: plain coupled steps (operating_point.py, item 3)
-            trial, ch_t, r_t, norm_t, k, diverged = relax(
-                step, lz, state, wind, relax_steps, omega if hold == "rpm" else None, tolerance)
+            trial, ch_t, r_t, norm_t, k, diverged = relax(step, lz, state, wind, relax_steps,
+                                                          omega, tolerance)
             step.wind = wind
             if ch_t is None or (diverged and norm_t >= norm):
                 raise OperatingPointError(
@@ -1124,3 +1127,55 @@ def find_turbine_operating_point(step: TurbineStep, rpm: float, *, linearizer: T
     op.tip_flap, op.tip_torsion = float(d.flap[0, -1]), float(d.torsion[0, -1])
     op.tip_speed_ratio = ch.omega * R / wind
     return op, sj
+
+
+def operating_point_at_wind(step: TurbineStep, rpm: float, wind: float, *,
+                            linearizer: TurbineLinearizer, start: RotorState | None = None,
+                            lin=None, wind_tolerance: float = 1e-6, max_secant: int = 8,
+                            quiet: bool = True, **kw):
+    """The torque balance of the wind ``wind`` on the turbine: a secant on the rotor speed of
+    the operating points of given rotor speed (:func:`find_turbine_operating_point`, each
+    continued from the last by :func:`.operating_point.continued_operating_point`, rpm steps of
+    at most 1 rpm) until their wind is ``wind`` within ``wind_tolerance`` (relative); the first
+    at ``rpm`` (cold, or from ``start``), the second at the same tip speed ratio. Why not
+    Newton with the rotor speed as the unknown, as on the rigid support: there the column of
+    the free rotor's torque relaxation (a time constant of ~50 s, 5000 steps: an eigenvalue of
+    ``J - I`` near -2e-4) is the most sensitive to the finite-difference noise of the whole
+    coupled steps: from the base rotor's cold start at 12 rpm for 5.8 m/s (bem) that Newton
+    stalled, and failed after 6 relaxations (residual 2.5e4, 20 min, machine loaded), while
+    on the small rotor it converged (9 iterations); with the wind as the unknown it converges
+    as along the stability curve. The cold start is at ``rpm`` (the case's ``initial_rpm``): a
+    first guess near the balance saves the continuation's 1 rpm steps. Returns ``(OperatingPoint, symmetric Jacobian)``
+    (``iterations``, ``coupled_steps``, ``wall_time`` summed over the solves)."""
+    from aeroelastic.stability.operating_point import (OperatingPointError,
+                                                       continued_operating_point)
+
+    tic = time.perf_counter()
+    steps0 = step.counts["coupled"]
+    op, lin = find_turbine_operating_point(step, rpm, linearizer=linearizer, start=start,
+                                           wind0=wind if start is not None else None, lin=lin,
+                                           quiet=quiet, **kw)
+    iterations, prev = op.iterations, None
+    for _ in range(max_secant):
+        if abs(op.wind - wind) <= wind_tolerance * wind:
+            break
+        if prev is None or op.wind == prev.wind:
+            r_next = op.rpm * wind / op.wind  # the same tip speed ratio
+        else:
+            r_next = op.rpm + (wind - op.wind) * (op.rpm - prev.rpm) / (op.wind - prev.wind)
+        if not quiet:
+            print(f"  torque balance of {wind:.4f} m/s: {op.rpm:.4f} rpm has {op.wind:.5f} m/s, "
+                  f"next {r_next:.4f} rpm", flush=True)
+        nxt, lin = continued_operating_point(step, r_next, op, linearizer=linearizer, lin=lin,
+                                             previous=prev, quiet=quiet,
+                                             find=find_turbine_operating_point, **kw)
+        prev, op = op, nxt
+        iterations += op.iterations
+    else:
+        raise OperatingPointError(
+            f"no torque balance at {wind:.4f} m/s after {max_secant} secant steps on the rotor "
+            f"speed (last {op.rpm:.4f} rpm at {op.wind:.5f} m/s)", op.state, op.wind)
+    op.iterations = iterations
+    op.coupled_steps = step.counts["coupled"] - steps0
+    op.wall_time = time.perf_counter() - tic
+    return op, lin
