@@ -168,10 +168,12 @@ class StabilityAnalysis:
                     if prev is None or prev[0] is None:
                         self._new_step(rpm)
                         op, lin = self._cold_turbine_operating_point(rpm)
-                    else:
-                        op, lin = find_turbine_operating_point(
-                            self.step, rpm, start=prev[0].state, wind0=prev[0].wind,
-                            linearizer=self.linearizer, lin=prev[2])
+                        before = None
+                    else:  # as on the rigid support: secant wind, rpm step halved on failure
+                        op, lin = continued_operating_point(
+                            self.step, rpm, prev[0], linearizer=self.linearizer, lin=prev[2],
+                            previous=before, find=find_turbine_operating_point)
+                        before = prev[0]
                 elif prev is None or prev[0] is None:
                     op, lin = self._cold_operating_point(rpm)
                     before = None
