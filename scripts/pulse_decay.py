@@ -12,7 +12,9 @@ over ``--window`` seconds from ``--delay`` (0.5) s after the pulse. Prints the f
 damping ratio and the logarithmic decrement, to compare with the stability analysis' damping of
 that mode at the same rotor speed (``aeroelastic stability``). With ``--at-rpm R`` the run
 starts settled at the stability analysis' operating point of R rpm (the wind of its torque
-balance, held), so the rotor speed stays put during the fit instead of still accelerating.
+balance, held), so the rotor speed stays put during the fit instead of still accelerating;
+``--at-wind V``: the same at the torque balance of the wind V (the rotor speed found from
+``simulation.initial_rpm``, continued up: where a cold start at the speed itself fails).
 
 ``--frame ground`` (the whole turbine, ``--set structure.support=turbine``): the fit is of the
 cosine multi-blade coordinate ``a_c`` of the tip flap (:func:`structures.multiblade.
@@ -65,6 +67,9 @@ def main():
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--at-rpm", type=float, help="start settled at the stability analysis' "
                     "operating point of this rotor speed (its wind held)")
+    ap.add_argument("--at-wind", type=float, help="start settled at the torque balance of this "
+                    "wind (held; simulation.initial_rpm: the first guess of its rotor speed, "
+                    "the cold start): where the cold start at --at-rpm fails (turbine, 20 rpm)")
     ap.add_argument("--frame", default="blade", choices=["blade", "ground"],
                     help="blade: the --pattern signal of the blade tips; ground: the cosine "
                     "multi-blade coordinate, --mode-frequency in the ground frame")
@@ -85,8 +90,11 @@ def main():
         point = find_start_point(load_case(a.case, a.set + [f"simulation.initial_rpm={a.at_rpm}"]),
                                  hold="rpm")
         case = load_case(a.case, case_keys + [f"wind.start_speed={point.wind}"])
+    elif a.at_wind:  # the balance of that wind: the runaway's start (simulation.start)
+        point = find_start_point(load_case(a.case, a.set + [f"wind.start_speed={a.at_wind}"]))
+        case = load_case(a.case, case_keys + [f"wind.start_speed={point.wind}"])
     rotor = AeroelasticRotor(case)
-    if a.at_rpm:
+    if a.at_rpm or a.at_wind:
         op = start_at_operating_point(rotor, case, point)
     t, tips, omega, cosine = [], [], [], []
     try:
