@@ -630,13 +630,67 @@ def test_modes_are_tracked_across_a_skipped_rotor_speed(monkeypatch):
     monkeypatch.setattr(an_mod, "coupled_blocks", lambda lz, state: starts[-1][0])
     monkeypatch.setattr(an_mod, "eigen_modes", fake_modes)
     an = an_mod.StabilityAnalysis(load_case(case_data_dir() / "runaway.toml", SMALL), quiet=True)
-    monkeypatch.setattr(an, "_new_step", lambda rpm: None)
+    monkeypatch.setattr(an, "_new_step", lambda rpm: setattr(an, "find", fake_op))
     an.run([15.0, 16.0, 17.0, 18.0])
     assert [s for _, s in starts] == [True, False, True, False]  # cold after the gap
     s = an.summary()
     assert s["complete"] and [f["rpm"] for f in s["failed_operating_points"]] == [16.0]
     assert s["critical_rotor_speed_rpm"] == pytest.approx(17.5)
     assert len(s["modes"]) == 2  # two families, not new ones after the gap
+
+
+@pytest.mark.parametrize("support, aero", [("rigid", "bem"), ("turbine", "bem"),
+                                           ("turbine", "nw")])
+def test_a_failed_cold_start_is_continued_up_from_a_lower_speed(monkeypatch, support, aero):
+    """Where the first speed's cold start fails (the turbine's bem Newton from the model's start
+    converges at 18 rpm, fails at 19-21 rpm), the analysis starts cold
+    :data:`COLD_START_BELOW` rpm lower and continues up with the support's solver; on the
+    turbine nw starts from the bem point (:func:`.support.bem_started_turbine_operating_point`).
+    The next speed continues from the point found; the failure is not reported as skipped."""
+    from types import SimpleNamespace as NS
+
+    import aeroelastic.stability.analysis as an_mod
+    import aeroelastic.stability.support as sup
+    from aeroelastic.stability.operating_point import OperatingPointError
+
+    calls = []
+
+    def solver(name):
+        def solve(step, rpm, start=None, **kw):
+            calls.append((name, rpm, start is None))
+            if start is None and rpm > 18.0:
+                raise OperatingPointError(f"operating point at {rpm:.2f} rpm: no torque balance")
+            return NS(rpm=rpm, wind=rpm / 3, tip_speed_ratio=19.0, tip_flap=1.7,
+                      tip_torsion=-0.07, state=f"state {rpm}"), None
+        return solve
+
+    def continued(step, rpm, base, find=None, **kw):
+        calls.append(("continued", base.rpm, rpm, find))
+        return find(step, rpm, start=base.state)
+
+    monkeypatch.setattr(an_mod, "continued_operating_point", continued)
+    monkeypatch.setattr(sup, "bem_started_turbine_operating_point", solver("bem started"))
+    case = load_case(case_data_dir() / "runaway.toml",
+                     SMALL + [f"structure.support={support}", f"aero.model={aero}"])
+    an = an_mod.StabilityAnalysis(case, quiet=True)
+    own = solver("own")
+    monkeypatch.setattr(an, "_new_step", lambda rpm: setattr(an, "find", own))
+    cold = an._cold_operating_point
+    got = []
+    monkeypatch.setattr(an, "_cold_operating_point", lambda rpm: got.append(rpm) or cold(rpm))
+    no_modes = lambda *a, **kw: ([], np.zeros(0))  # noqa: E731 (only the solves matter here)
+    monkeypatch.setattr(an_mod, "coupled_blocks", lambda lz, state: None)
+    monkeypatch.setattr(an_mod, "eigen_modes", no_modes)
+    monkeypatch.setattr(sup, "turbine_modes", no_modes)
+    monkeypatch.setattr(sup, "turbine_linearisation", lambda lz, state: NS(
+        counts={"coupled_steps": 0}, chart=NS(size=0), wall_time=0.0, eigen_info=None))
+    an.run([20.0, 21.0])
+    first = "bem started" if (support, aero) == ("turbine", "nw") else "own"
+    low = 20.0 - an_mod.COLD_START_BELOW[0]
+    assert got == [20.0]  # 21 rpm continues from 20
+    assert calls == [(first, 20.0, True), (first, low, True), ("continued", low, 20.0, own),
+                     ("own", 20.0, False), ("continued", 20.0, 21.0, own), ("own", 21.0, False)]
+    assert [p["op"].rpm for p in an.points] == [20.0, 21.0] and not an.failures
 
 
 def test_relaxation_holds_the_speed_and_keeps_the_fixed_point(small):

@@ -93,6 +93,7 @@ class StabilityAnalysis:
         self.interrupt = interrupt  # an aeroelastic.runaway.Interrupt: stops the next step
         self.step: CoupledStep | None = None
         self.linearizer: Linearizer | None = None
+        self.find = None  # the torque-balance solver of the support (operating_point_solver)
         self.points: list[dict] = []
         self.failures: list[dict] = []
         self.requested_rpm: list[float] = []
@@ -110,17 +111,30 @@ class StabilityAnalysis:
     def _new_step(self, rpm):
         if self.step is not None:
             self.step.close()
-        self.step, self.linearizer, _ = operating_point_solver(self.case, rpm, 1.0)
+        self.step, self.linearizer, self.find = operating_point_solver(self.case, rpm, 1.0)
         self.step.interrupt = self.interrupt
 
-    def _cold_operating_point(self, rpm):
-        """The operating point of ``rpm`` from the model's centrifugal equilibrium (a cold
-        start, :func:`find_operating_point`); if that fails, from a cold start
-        :data:`COLD_START_BELOW` rpm lower continued up to ``rpm``
-        (:func:`continued_operating_point`)."""
+    def _cold_solve(self, rpm):
+        """The operating point of ``rpm`` without a neighbour to continue from, on a new step:
+        from the model's centrifugal equilibrium (:func:`find_operating_point`, the turbine's
+        :func:`.support.find_turbine_operating_point`); nw on the turbine from the bem one
+        (:func:`.support.bem_started_turbine_operating_point`: from the start the nw Newton
+        stalled on the base rotor at 20 and 21 rpm, from the bem point it converged in 4
+        iterations)."""
         self._new_step(rpm)
+        solve = self.find
+        if self.turbine and self.case.aero.model == "nw":
+            from aeroelastic.stability.support import bem_started_turbine_operating_point
+
+            solve = bem_started_turbine_operating_point
+        return solve(self.step, rpm, linearizer=self.linearizer)
+
+    def _cold_operating_point(self, rpm):
+        """:meth:`_cold_solve` at ``rpm``; if that fails, one :data:`COLD_START_BELOW` rpm
+        lower continued up to ``rpm`` (:func:`continued_operating_point`). On the turbine the
+        bem cold start converges at 18 rpm and failed at 19-21 rpm (base rotor, README)."""
         try:
-            return find_operating_point(self.step, rpm, linearizer=self.linearizer)
+            return self._cold_solve(rpm)
         except (OperatingPointError, RuntimeError) as first:
             error = first
         for below in COLD_START_BELOW:
@@ -128,27 +142,13 @@ class StabilityAnalysis:
             if low <= 0.0:
                 break
             self._log(f"stability: {error}; a cold start at {low:.2f} rpm continued up instead")
-            self._new_step(low)
             try:
-                base, lin = find_operating_point(self.step, low, linearizer=self.linearizer)
-                return continued_operating_point(self.step, rpm, base,
+                base, lin = self._cold_solve(low)
+                return continued_operating_point(self.step, rpm, base, find=self.find,
                                                  linearizer=self.linearizer, lin=lin)
             except (OperatingPointError, RuntimeError) as exc:
                 error = exc
         raise error
-
-    def _cold_turbine_operating_point(self, rpm):
-        """The turbine's operating point of ``rpm`` without a neighbour to continue from: from
-        the model's start (bem), from the bem one (nw,
-        :func:`.support.bem_started_turbine_operating_point`: from the start the nw Newton
-        stalled on the base rotor at 20 and 21 rpm, from the bem point it converged in 4
-        iterations)."""
-        from aeroelastic.stability.support import (bem_started_turbine_operating_point,
-                                                   find_turbine_operating_point)
-
-        solve = (bem_started_turbine_operating_point if self.case.aero.model == "nw"
-                 else find_turbine_operating_point)
-        return solve(self.step, rpm, linearizer=self.linearizer)
 
     def run(self, rpms, out_dir: Path | None = None) -> list[dict]:
         """Every rotor speed of ``rpms``; with ``out_dir`` the outputs are written after each
@@ -162,23 +162,11 @@ class StabilityAnalysis:
         for rpm in rpms:
             tic = time.perf_counter()
             try:
-                if self.turbine:
-                    from aeroelastic.stability.support import find_turbine_operating_point
-
-                    if prev is None or prev[0] is None:
-                        self._new_step(rpm)
-                        op, lin = self._cold_turbine_operating_point(rpm)
-                        before = None
-                    else:  # as on the rigid support: secant wind, rpm step halved on failure
-                        op, lin = continued_operating_point(
-                            self.step, rpm, prev[0], linearizer=self.linearizer, lin=prev[2],
-                            previous=before, find=find_turbine_operating_point)
-                        before = prev[0]
-                elif prev is None or prev[0] is None:
+                if prev is None or prev[0] is None:
                     op, lin = self._cold_operating_point(rpm)
                     before = None
-                else:
-                    op, lin = continued_operating_point(self.step, rpm, prev[0],
+                else:  # secant wind, rpm step halved on failure
+                    op, lin = continued_operating_point(self.step, rpm, prev[0], find=self.find,
                                                         linearizer=self.linearizer, lin=prev[2],
                                                         previous=before)
                     before = prev[0]
