@@ -425,19 +425,24 @@ def cross_check(step: CoupledStep, lin, mode, seconds: float = 4.0,
             "fit_rms": fit["rms"], "time": t, "signal": sig}
 
 
-def simulate(step: CoupledStep, ch, start: RotorState, n: int):
-    """``n`` steps of the runaway's continuous stepping from ``start``; the chart coordinates
-    (turned back to the chart's azimuth) after every step."""
+def stepped(step: CoupledStep, start: RotorState, n: int, observe):
+    """``n`` steps of the runaway's continuous stepping from ``start``: the times and
+    ``observe(i, state)`` after every step ``i``."""
     rot = step.rotor
     step.start(start)
     t, out = [], []
-    for _ in range(n):
+    for i in range(n):
         rot.step()
-        s = step._read(rot.sim, step.model, start, rot.aero_state)
-        s = rotate_state(step.model, s, ch.psi - float(s.q[step.model._hub_index + 3]))
-        out.append(ch.local(s))
+        out.append(observe(i, step._read(rot.sim, step.model, start, rot.aero_state)))
         t.append(rot.time)
     return np.array(t), np.array(out)
+
+
+def simulate(step: CoupledStep, ch, start: RotorState, n: int):
+    """:func:`stepped` observing the chart coordinates (turned back to the chart's azimuth)."""
+    hub = step.model._hub_index + 3
+    return stepped(step, start, n, lambda i, s: ch.local(
+        rotate_state(step.model, s, ch.psi - float(s.q[hub]))))
 
 
 def _dof(struct_block: np.ndarray) -> np.ndarray:

@@ -912,17 +912,11 @@ def mbc_coordinates(step: TurbineStep, ch: TurbineChart, s: RotorState, turned: 
 
 
 def simulate_mbc(step: TurbineStep, ch: TurbineChart, start: RotorState, n: int):
-    """``n`` steps of the runaway's continuous stepping from ``start``; multi-blade coordinates
-    after every step."""
-    rot = step.rotor
-    step.start(start)
-    t, out = [], []
-    for i in range(n):
-        rot.step()
-        s = step._read(rot.sim, step.model, start, rot.aero_state)
-        out.append(mbc_coordinates(step, ch, s, (i + 1) * ch.omega * step.dt))
-        t.append(rot.time)
-    return np.array(t), np.array(out)
+    """:func:`.analysis.stepped` observing the multi-blade coordinates."""
+    from aeroelastic.stability.analysis import stepped
+
+    return stepped(step, start, n,
+                   lambda i, s: mbc_coordinates(step, ch, s, (i + 1) * ch.omega * step.dt))
 
 
 def cross_check(step: TurbineStep, lin: TurbineLinearisation, mode: Mode, seconds: float = 4.0,
