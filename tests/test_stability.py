@@ -624,7 +624,6 @@ def test_modes_are_tracked_across_a_skipped_rotor_speed(monkeypatch):
         return [NS(family=-1, mbc=v, damping_ratio=zi, frequency_hz=2.8 + i, label=f"m{i}")
                 for i, (v, zi) in enumerate(zip(shapes, z))], np.zeros(2)
 
-    monkeypatch.setattr(an_mod, "find_operating_point", fake_op)
     monkeypatch.setattr(an_mod, "continued_operating_point",
                         lambda step, rpm, base, **kw: fake_op(step, rpm, start=base.state))
     monkeypatch.setattr(an_mod, "coupled_blocks", lambda lz, state: starts[-1][0])

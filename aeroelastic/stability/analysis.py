@@ -26,7 +26,7 @@ from aeroelastic.stability.harmonic import matrix_free_modes
 from aeroelastic.stability.linear import CoupledStep, Linearizer, coupled_blocks, coupled_jacobian
 from aeroelastic.stability.modes import eigen_modes, track
 from aeroelastic.stability.operating_point import (OperatingPointError, continued_operating_point,
-                                                  find_operating_point, operating_point_solver)
+                                                  operating_point_solver)
 from aeroelastic.stability.state import RotorState, rotate_state
 
 CSV_COLUMNS = ["rpm", "wind_speed_m_s", "mode", "label", "frequency_hz", "damping_ratio",
@@ -116,7 +116,7 @@ class StabilityAnalysis:
 
     def _cold_solve(self, rpm):
         """The operating point of ``rpm`` without a neighbour to continue from, on a new step:
-        from the model's centrifugal equilibrium (:func:`find_operating_point`, the turbine's
+        from the model's centrifugal equilibrium (:func:`.operating_point.find_operating_point`, the turbine's
         :func:`.support.find_turbine_operating_point`); nw on the turbine from the bem one
         (:func:`.support.bem_started_turbine_operating_point`: from the start the nw Newton
         stalled on the base rotor at 20 and 21 rpm, from the bem point it converged in 4
