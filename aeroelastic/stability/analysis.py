@@ -116,10 +116,10 @@ class StabilityAnalysis:
 
     def _cold_solve(self, rpm):
         """The operating point of ``rpm`` without a neighbour to continue from, on a new step:
-        from the model's centrifugal equilibrium (:func:`.operating_point.find_operating_point`, the turbine's
-        :func:`.support.find_turbine_operating_point`); nw on the turbine from the bem one
-        (:func:`.support.bem_started_turbine_operating_point`: from the start the nw Newton
-        stalled on the base rotor at 20 and 21 rpm, from the bem point it converged in 4
+        from the model's centrifugal equilibrium (:func:`.operating_point.find_operating_point`,
+        the turbine's :func:`.support.find_turbine_operating_point`); nw on the turbine from the
+        bem one (:func:`.support.bem_started_turbine_operating_point`: from the start the nw
+        Newton stalled on the base rotor at 20 and 21 rpm, from the bem point it converged in 4
         iterations)."""
         self._new_step(rpm)
         solve = self.find
