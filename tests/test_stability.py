@@ -304,6 +304,21 @@ def test_stability_sweep_file(tmp_path):
         load_sweep(bad)
 
 
+def test_two_mode_turbine_sweep_file():
+    """The shipped two-mode sweep on the turbine: the 70 / 130 % I_x blades x bem / nw, every
+    case on the whole turbine (its [set]), bem from 18 rpm, nw from 20 rpm."""
+    from aeroelastic.sweep import load_sweep
+
+    sw = load_sweep(case_data_dir() / "sweep_two_mode_turbine.toml")
+    assert sw.analysis == "stability" and len(sw.cases) == 4
+    got = {(sc.case.structure.flap_stiffness_factor, sc.case.aero.model): sc.rpm
+           for sc in sw.cases}
+    assert got == {(0.7, "bem"): "18:22:1", (1.3, "bem"): "18:22:1",
+                   (0.7, "nw"): "20,21,22", (1.3, "nw"): "20,21,22"}
+    assert all(sc.case.structure.support == "turbine"
+               and sc.case.structure.torsion_stiffness_factor == 1.0 for sc in sw.cases)
+
+
 def test_stability_rows_of_a_sweep_case(tmp_path):
     """A stability case folder gives one sweep.csv row per mode family."""
     import csv
